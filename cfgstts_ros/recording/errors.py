@@ -1,0 +1,53 @@
+"""Errors raised by the recording package: one base class, specific subclasses.
+
+Every message names the file (or type, or field) and says what was wrong, so a
+user seeing it on the console knows what to fix.
+"""
+
+
+class RecordingError(Exception):
+    """Base class of every error raised by :mod:`cfgstts_ros.recording`."""
+
+
+class RecordingOpenError(RecordingError):
+    """A recording file could not be created (bad folder, permissions, ...)."""
+
+
+class SchemaNotFoundError(RecordingError):
+    """No ``.msg`` definition was found for a message type (or one it depends on)."""
+
+
+class InvalidRecordingError(RecordingError):
+    """Base class of the errors about a file that cannot be read as our recording."""
+
+
+class NotMcapError(InvalidRecordingError):
+    """The file is not an MCAP file (wrong or missing magic bytes)."""
+
+
+class NotRos2ProfileError(InvalidRecordingError):
+    """The file is MCAP, but not of the ``ros2`` profile (or not CDR / ros2msg)."""
+
+
+class TruncatedRecordingError(InvalidRecordingError):
+    """The file was cut before its first complete chunk: nothing can be recovered."""
+
+
+class IncompleteRecordingError(InvalidRecordingError):
+    """The file has no summary/footer (writer killed) and recovery was not requested.
+
+    ``recoverable_chunks`` tells how many complete chunks a reader opened with
+    ``recover=True`` would return.
+    """
+
+    def __init__(self, message: str, recoverable_chunks: int) -> None:
+        super().__init__(message)
+        self.recoverable_chunks = recoverable_chunks
+
+
+class MetadataError(InvalidRecordingError):
+    """The recording lacks (or has malformed) ``cfgstts_ros`` metadata."""
+
+
+class QosProfileError(InvalidRecordingError):
+    """A channel's ``offered_qos_profiles`` metadata cannot be parsed."""
