@@ -207,6 +207,7 @@ class RecordingReader:
         self.stop_reason = ""
         self._scan: Optional[_Scan] = None
         if self.complete:
+            f.seek(0)
             self._seeking = SeekingReader(f)
             summary = self._seeking.get_summary()
             if summary is None:
