@@ -1,0 +1,72 @@
+# cfgstts_ros: the two commands.
+#   make run   set up (venv from PyPI, colcon build) and run the gearbox node
+#              (DURATION=<sim s> stops it by itself, SCENARIO=<file>, ARGS="-p x:=y ...")
+#   make test  same set-up, then the whole test suite
+# Other targets: setup (venv + build only), venv, build, bench, clean.
+# Variables: VENV (default .venv), PYTHON (interpreter that creates the venv),
+# ROS_DOMAIN_ID (default 42), PYTEST_ARGS.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := run
+
+VENV ?= .venv
+PYTHON ?= python3
+ROS_DOMAIN_ID ?= 42
+DURATION ?=
+SCENARIO ?=
+ARGS ?=
+PYTEST_ARGS ?=
+
+VENV_ABS := $(abspath $(VENV))
+STAMP := $(VENV_ABS)/.cfgstts_requirements.sha256
+EXE := install/cfgstts_ros/lib/cfgstts_ros/gearbox
+
+# Environment every ROS process of ours gets: rclpy must find the message packages
+# (the venv root is an ament prefix), traffic stays on this host.
+ROS_ENV := export AMENT_PREFIX_PATH="$(VENV_ABS)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"; \
+	export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; export ROS_DOMAIN_ID=$(ROS_DOMAIN_ID); \
+	export PATH="$(VENV_ABS)/bin:$$PATH"; export VIRTUAL_ENV="$(VENV_ABS)"
+
+NODE_ARGS := --ros-args --params-file config/gearbox.yaml \
+	$(if $(DURATION),-p duration_s:=$(DURATION)) \
+	$(if $(SCENARIO),-p scenario:=$(SCENARIO)) $(ARGS)
+
+.PHONY: run test setup venv build bench clean
+
+# (Re)create the venv when it is missing or requirements.txt changed (content hash).
+venv:
+	@want=$$(sha256sum requirements.txt | cut -d' ' -f1); \
+	if [ -x "$(VENV_ABS)/bin/python" ] && [ "$$(cat "$(STAMP)" 2>/dev/null)" = "$$want" ]; then \
+		echo "venv $(VENV_ABS): up to date"; exit 0; fi; \
+	if [ ! -x "$(VENV_ABS)/bin/python" ]; then \
+		echo "venv $(VENV_ABS): creating with $(PYTHON)"; $(PYTHON) -m venv "$(VENV_ABS)"; fi; \
+	echo "venv $(VENV_ABS): installing requirements.txt"; \
+	"$(VENV_ABS)/bin/python" -m pip install --disable-pip-version-check -q -r requirements.txt; \
+	echo "$$want" > "$(STAMP)"
+
+# colcon builds exactly this package (--paths .: never crawl into the venv's share/).
+build: venv
+	@$(ROS_ENV); "$(VENV_ABS)/bin/colcon" --log-base log build --paths . \
+		--build-base build --install-base install --event-handlers console_direct-
+
+setup: build
+
+run: build
+	@$(ROS_ENV); source install/setup.bash; \
+	echo "+ $(EXE) $(strip $(NODE_ARGS))  (ROS_DOMAIN_ID=$$ROS_DOMAIN_ID)"; \
+	exec $(EXE) $(NODE_ARGS)
+
+# pytest exit 5 (no test collected) is a failure, like any other non-zero exit.
+test: build
+	@$(ROS_ENV); source install/setup.bash; export PYTHONPATH="$(CURDIR)$${PYTHONPATH:+:$$PYTHONPATH}"; \
+	rc=0; "$(VENV_ABS)/bin/python" -m pytest tests $(PYTEST_ARGS) || rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5): failing"; exit 1; fi; \
+	exit $$rc
+
+bench: build
+	@$(ROS_ENV); source install/setup.bash; export PYTHONPATH="$(CURDIR)$${PYTHONPATH:+:$$PYTHONPATH}"; \
+	"$(VENV_ABS)/bin/python" bench/bench_node.py
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,163 @@
+"""/diagnostics (REP-107) of the gearbox node, and the statistics behind them.
+
+Four statuses, named ``<node>: simulation | mesh | commands | recording``, hardware_id
+``cfgstts_virtual_gearbox``. Levels: WARN when the loop is behind real time or a mesh
+disengaged (contact lost in the window), ERROR when the simulator stopped on a blown-up
+state (or the recording failed); OK otherwise. Values are plain strings, as REP-107 says.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from cfgstts_ros.ros.conversions import ns_to_time
+
+HARDWARE_ID = "cfgstts_virtual_gearbox"
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+@dataclass
+class MeshWindow:
+    """Contact statistics of the meshes over one diagnostics window.
+
+    contact: (10,) samples in contact (either flank); gap: (10,) samples in the backlash
+    gap; samples: total samples; lsc_min/lsc_max: (4,) extremes, NaN where undefined.
+    """
+
+    n_mesh: int = 10
+    n_lsc: int = 4
+    contact: np.ndarray = field(default=None)
+    gap: np.ndarray = field(default=None)
+    samples: int = 0
+    lsc_min: np.ndarray = field(default=None)
+    lsc_max: np.ndarray = field(default=None)
+
+    def __post_init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        self.contact = np.zeros(self.n_mesh, dtype=np.int64)
+        self.gap = np.zeros(self.n_mesh, dtype=np.int64)
+        self.samples = 0
+        self.lsc_min = np.full(self.n_lsc, np.nan)
+        self.lsc_max = np.full(self.n_lsc, np.nan)
+
+    def add(self, contact_state: np.ndarray, lsc: np.ndarray) -> None:
+        """Accumulate one chunk: contact_state (n, 10) int8, lsc (n, 4)."""
+        if contact_state.shape[0] == 0:
+            return
+        self.gap += np.count_nonzero(contact_state == 0, axis=0)
+        self.contact += contact_state.shape[0] - np.count_nonzero(contact_state == 0, axis=0)
+        self.samples += contact_state.shape[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN column: LSC undefined
+            self.lsc_min = np.fmin(self.lsc_min, np.nanmin(lsc, axis=0))
+            self.lsc_max = np.fmax(self.lsc_max, np.nanmax(lsc, axis=0))
+
+    def gap_fraction(self) -> np.ndarray:
+        return self.gap / self.samples if self.samples else np.zeros(self.n_mesh)
+
+
+def _kv(pairs) -> list[KeyValue]:
+    return [KeyValue(key=str(k), value=str(v)) for k, v in pairs]
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def simulation_status(prefix: str, s: dict) -> DiagnosticStatus:
+    """s: sim_time_s, rtf_target, rtf_achieved, rtf_spare, overruns, overruns_total,
+    behind, lag_s, dt_s, output_dt_s, chunks, sim_status, sim_message, paused."""
+    if s["sim_status"] not in ("RUNNING", "OK", "READY"):
+        level, msg = ERROR, f"simulator stopped: {s['sim_status']}: {s['sim_message']}"
+    elif s["behind"]:
+        level, msg = WARN, (f"behind real time by {s['lag_s']:.3f} s: achieved RTF "
+                            f"{s['rtf_achieved']:.2f} of {s['rtf_target']:g}")
+    elif s["paused"]:
+        level, msg = OK, "paused"
+    else:
+        level, msg = OK, "running"
+    return DiagnosticStatus(level=level, name=f"{prefix}: simulation", message=msg,
+                            hardware_id=HARDWARE_ID, values=_kv([
+        ("sim_time_s", _fmt(s["sim_time_s"])),
+        ("real_time_factor_target", _fmt(s["rtf_target"])),
+        ("real_time_factor_achieved", _fmt(s["rtf_achieved"])),
+        ("real_time_factor_spare", _fmt(s["rtf_spare"])),
+        ("chunk_overruns_window", s["overruns"]),
+        ("chunk_overruns_total", s["overruns_total"]),
+        ("behind_real_time", str(bool(s["behind"])).lower()),
+        ("lag_s", _fmt(s["lag_s"])),
+        ("integrator_step_s", _fmt(s["dt_s"])),
+        ("output_sample_period_s", _fmt(s["output_dt_s"])),
+        ("chunks_total", s["chunks"]),
+        ("simulator_status", s["sim_status"]),
+        ("paused", str(bool(s["paused"])).lower()),
+    ]))
+
+
+def mesh_status(prefix: str, w: MeshWindow, mesh_names, lsc_names) -> DiagnosticStatus:
+    frac = w.gap_fraction()
+    lost = [n for n, f in zip(mesh_names, frac) if f > 0]
+    if lost:
+        level, msg = WARN, "disengaged: " + ", ".join(lost)
+    elif w.samples == 0:
+        level, msg = OK, "no samples in this window"
+    else:
+        level, msg = OK, "all meshes in contact"
+    pairs = [("samples", w.samples)]
+    for n, c, g in zip(mesh_names, w.contact, frac):
+        pairs.append((f"{n}.contact_fraction", _fmt(c / w.samples if w.samples else 0.0)))
+        pairs.append((f"{n}.disengaged_fraction", _fmt(g)))
+    for n, lo, hi in zip(lsc_names, w.lsc_min, w.lsc_max):
+        pairs.append((f"lsc.{n}.min", _fmt(lo)))
+        pairs.append((f"lsc.{n}.max", _fmt(hi)))
+    return DiagnosticStatus(level=level, name=f"{prefix}: mesh", message=msg,
+                            hardware_id=HARDWARE_ID, values=_kv(pairs))
+
+
+def commands_status(prefix: str, c: dict) -> DiagnosticStatus:
+    """c: input_torque_Nm, load_torque_Nm, speed_rpm (in force), accepted {kind: n},
+    rejected {kind: n}, rejected_by_reason {reason: n}, rejected_window, last_rejection."""
+    level = WARN if c["rejected_window"] else OK
+    msg = (f"{c['rejected_window']} command(s) rejected in this window: {c['last_rejection']}"
+           if c["rejected_window"] else "ok")
+    pairs = [
+        ("input_torque_Nm", ",".join(_fmt(x) for x in c["input_torque_Nm"])),
+        ("load_torque_Nm", ",".join(_fmt(x) for x in c["load_torque_Nm"])),
+        ("speed_setpoint_rpm", _fmt(c["speed_rpm"])),
+        ("accepted_total", sum(c["accepted"].values())),
+        ("rejected_total", sum(c["rejected"].values())),
+    ]
+    pairs += [(f"accepted.{k}", v) for k, v in sorted(c["accepted"].items())]
+    pairs += [(f"rejected.{k}", v) for k, v in sorted(c["rejected"].items())]
+    pairs += [(f"rejected_reason.{k}", v) for k, v in sorted(c["rejected_by_reason"].items())]
+    pairs.append(("last_rejection", c["last_rejection"] or ""))
+    return DiagnosticStatus(level=level, name=f"{prefix}: commands", message=msg,
+                            hardware_id=HARDWARE_ID, values=_kv(pairs))
+
+
+def recording_status(prefix: str, rec: dict | None, rerun_mode: str, rerun_error: str | None) -> DiagnosticStatus:
+    if rec is None:
+        level, msg, pairs = OK, "recording off", [("recording", "false")]
+    else:
+        err = rec.get("error")
+        level = ERROR if err else OK
+        msg = f"recording failed: {err}" if err else f"recording {rec['path']}"
+        pairs = [("recording", "true"), ("file", rec["path"]), ("bytes", rec["bytes"]),
+                 ("messages", rec["messages"]), ("dropped", rec.get("dropped", 0)),
+                 ("error", err or "")]
+    pairs += [("rerun", rerun_mode), ("rerun_error", rerun_error or "")]
+    if rerun_error and level == OK:
+        level, msg = WARN, msg + f"; Rerun disabled: {rerun_error}"
+    return DiagnosticStatus(level=level, name=f"{prefix}: recording", message=msg,
+                            hardware_id=HARDWARE_ID, values=_kv(pairs))
+
+
+def diagnostic_array(stamp_ns: int, statuses: list[DiagnosticStatus]) -> DiagnosticArray:
+    msg = DiagnosticArray(status=statuses)
+    msg.header.stamp = ns_to_time(stamp_ns)
+    return msg
