@@ -1,0 +1,265 @@
+"""The chunked simulator: persistent state, commands with ramps, automatic step.
+
+    sim = Simulator(load_params())
+    res = sim.step(0.02)          # 20 ms of sim time -> ChunkResult at the output rate
+
+Sim time is exact: output sample k is at k / output_rate_hz, the integrator step is
+output_dt / decimation, and the global step counter is k * decimation, so one long
+step and many short ones give the same bits.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernel
+from .excitation import harmonic_tables
+from .modal import rk4_stability_limit_s
+from .outputs import ChunkResult, compute_outputs
+from .params import ModelError, ModelParams
+from .static import static_solution
+from .topology import SHAFT_DOF, TILT_DOFS, assemble, dof
+
+SPEED_MODES = ("prescribed", "free", "governed")
+RPM = 2 * math.pi / 60.0
+
+
+class SimStatus(enum.Enum):
+    RUNNING = "running"
+    BLOWN_UP = "blown_up"
+
+
+class SimulatorStopped(ModelError):
+    """step() was called after the simulator stopped on a blown-up state."""
+
+
+@dataclass
+class _Ramp:
+    """A value ramping linearly from a0 to a1 over [t0, t0 + tr] (s)."""
+    a0: np.ndarray
+    a1: np.ndarray
+    t0: float = 0.0
+    tr: float = 0.0
+
+    def at(self, t: float) -> np.ndarray:
+        if self.tr <= 0 or t >= self.t0 + self.tr:
+            return self.a1.copy()
+        return self.a0 + (self.a1 - self.a0) * max(0.0, (t - self.t0) / self.tr)
+
+
+class Simulator:
+    """Stepping the 44-DOF model in chunks from a persistent state.
+
+    speed_mode: prescribed (the rigid speed follows the set-point, the paper's case),
+    free (the rigid speed integrates the net torque), governed (a PI governor on the
+    input torques holds the set-point). Torques N m, speeds rpm of the input pinions.
+    dt_s: None for the automatic step; output_rate_hz must be an integer decimation
+    of the step.
+    """
+
+    def __init__(self, params: ModelParams, *, speed_mode: str = "prescribed",
+                 speed_rpm: float | None = None, input_torque_Nm=None,
+                 load_torque_Nm=None, dt_s: float | None = None,
+                 output_rate_hz: float = 20000.0):
+        if speed_mode not in SPEED_MODES:
+            raise ModelError(f"speed_mode: got {speed_mode!r}, allowed: {list(SPEED_MODES)}")
+        if not (math.isfinite(output_rate_hz) and output_rate_hz > 0):
+            raise ModelError(f"output_rate_hz: got {output_rate_hz!r}, allowed: > 0 Hz")
+        self.params = params
+        self.speed_mode = speed_mode
+        self.asm = a = assemble(params)
+        self.output_rate_hz = float(output_rate_hz)
+        self.output_dt_s = 1.0 / self.output_rate_hz
+        self.stability_limit_s = rk4_stability_limit_s(params)
+        self._user_dt = dt_s
+        r = params.rated
+        self._speed0 = float(r.speed_rpm if speed_rpm is None else speed_rpm)
+        self._tin0 = _vec2("input_torque_Nm", r.input_torque_Nm if input_torque_Nm is None
+                           else input_torque_Nm)
+        self._tld0 = _vec2("load_torque_Nm", r.load_torque_Nm if load_torque_Nm is None
+                           else load_torque_Nm)
+        if not math.isfinite(self._speed0) or self._speed0 < 0:
+            raise ModelError(f"speed_rpm: got {self._speed0!r}, allowed: >= 0 rpm")
+        self._build_kernel_data()
+        self.reset()
+
+    # -- set-up --------------------------------------------------------------------
+    def _build_kernel_data(self) -> None:
+        a, p = self.asm, self.params
+        self.active = np.array([i for i in range(44) if i not in TILT_DOFS])
+        pos = {d: k for k, d in enumerate(self.active)}
+        nz = [np.flatnonzero(a.G[i]) for i in range(10)]
+        w = max(len(z) for z in nz)
+        gi = np.zeros((10, w), np.int64)
+        gv = np.zeros((10, w))
+        for i, z in enumerate(nz):
+            gi[i, :len(z)] = [pos[d] for d in z]
+            gv[i, :len(z)] = a.G[i, z]
+        ka, kb, tc, td = harmonic_tables(p)
+        nh = len(ka)
+        nn = np.arange(1, nh + 1)
+        B = a.B
+        mphi = a.m * a.phi
+        P = B - np.outer(mphi, a.phi @ B) / a.rigid_inertia
+        self._k = dict(
+            minv=1.0 / a.m[self.active], ks=a.k_support[self.active], gi=gi, gv=gv,
+            shs=np.array([pos[s] for s in SHAFT_DOF], np.int64),
+            shp=np.array([pos[dof(0, "theta_z")], pos[dof(1, "theta_z")]], np.int64),
+            kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
+            cph=np.cos(np.outer(a.phase, nn)), sph=np.sin(np.outer(a.phase, nn)),
+            ka=ka, kb=kb, em=p.mesh.te_mean_m, tc=tc, td=td,
+            k0=np.full(10, a.k0), c=np.full(10, a.c), b=np.full(10, a.b),
+            gapdamp=bool(p.mesh.damping_in_gap))
+        self._P = np.ascontiguousarray(P[self.active])
+        self._rvec = (a.phi @ B) / a.rigid_inertia
+        g = p.governor
+        self._gov = np.array([g.kp_Nm_s_rad, g.ki_Nm_rad, g.max_correction_Nm])
+        self._theta_wrap = 2 * math.pi * a.zg / math.gcd(a.zp, a.zg)
+
+    def _choose_dt(self, speed_rpm: float) -> None:
+        """Set dt and decimation; auto: dt <= Tm/N and <= fraction x RK4 limit."""
+        it = self.params.integrator
+        if self._user_dt is not None:
+            dt = float(self._user_dt)
+            if not (math.isfinite(dt) and dt > 0):
+                raise ModelError(f"dt_s: got {dt!r}, allowed: > 0 s")
+            if dt > self.stability_limit_s:
+                raise ModelError(f"dt_s: got {dt:.4g} s, above the RK4 stability limit "
+                                 f"{self.stability_limit_s:.4g} s of the model's highest "
+                                 f"mode; allowed: <= {self.stability_limit_s:.4g} s")
+            dec = self.output_dt_s / dt
+            if abs(dec - round(dec)) > 1e-6 * dec or round(dec) < 1:
+                raise ModelError(f"dt_s: got {dt:.6g} s; the output period "
+                                 f"{self.output_dt_s:.6g} s must be an integer multiple "
+                                 f"of it (allowed e.g. {self.output_dt_s / max(1, round(dec)):.6g} s)")
+            dec = int(round(dec))
+        else:
+            lim = it.stability_fraction * self.stability_limit_s
+            if speed_rpm > 0:
+                tm = 60.0 / (speed_rpm * self.asm.zp)
+                lim = min(lim, tm / it.steps_per_mesh_period)
+            dec = max(1, math.ceil(self.output_dt_s / lim * (1 - 1e-12)))
+        self.decimation = dec
+        self.dt_s = self.output_dt_s / dec
+
+    def reset(self) -> None:
+        """Back to the initial state: static equilibrium at the initial torques, t = 0."""
+        st = static_solution(self.params, self._tin0, self._tld0)
+        self.static = st
+        self._q = st.q[self.active].copy()
+        self._v = np.zeros_like(self._q)
+        om = self._speed0 * RPM
+        self._rig = np.array([0.0, om, 0.0])
+        self._n_out = 0
+        self._t_target = 0.0
+        self._tq = _Ramp(np.r_[self._tin0, self._tld0], np.r_[self._tin0, self._tld0])
+        self._om = _Ramp(np.array([om]), np.array([om]))
+        self._max_speed_rpm = self._speed0
+        self._choose_dt(self._speed0)
+        base = np.abs(st.q[self.active])
+        trans = np.isin(self.active, [dof(g, ax) for g in range(7) for ax in "xyz"])
+        scale = np.where(trans, max(base[trans].max(), 1e-5), max(base[~trans].max(), 1e-5))
+        self._qlim = self.params.integrator.blowup_factor * scale
+        self.status = SimStatus.RUNNING
+        self.status_message = "running"
+
+    # -- commands ------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        """Current sim time (s): the time of the last output sample."""
+        return self._n_out * self.output_dt_s
+
+    def commanded(self) -> dict:
+        """Targets in force: input/load torques (N m), speed set-point (rpm)."""
+        return {"input_torque_Nm": self._tq.a1[:2].copy(),
+                "load_torque_Nm": self._tq.a1[2:].copy(),
+                "speed_rpm": float(self._om.a1[0] / RPM)}
+
+    def set_command(self, input_torque_Nm=None, load_torque_Nm=None,
+                    speed_rpm: float | None = None, ramp_s: float | None = None) -> None:
+        """New targets from now on (the current sim time), ramped over ramp_s seconds."""
+        ramp = 0.0 if ramp_s is None else float(ramp_s)
+        if not (math.isfinite(ramp) and ramp >= 0):
+            raise ModelError(f"ramp_s: got {ramp_s!r}, allowed: >= 0 s")
+        t = self.t_s
+        if input_torque_Nm is not None or load_torque_Nm is not None:
+            now = self._tq.at(t)
+            tgt = self._tq.a1.copy()
+            if input_torque_Nm is not None:
+                tgt[:2] = _vec2("input_torque_Nm", input_torque_Nm)
+            if load_torque_Nm is not None:
+                tgt[2:] = _vec2("load_torque_Nm", load_torque_Nm)
+            self._tq = _Ramp(now, tgt, t, ramp)
+        if speed_rpm is not None:
+            s = float(speed_rpm)
+            if not (math.isfinite(s) and s >= 0):
+                raise ModelError(f"speed_rpm: got {speed_rpm!r}, allowed: >= 0 rpm")
+            self._om = _Ramp(self._om.at(t), np.array([s * RPM]), t, ramp)
+            if s > self._max_speed_rpm:       # keep the automatic step accurate
+                self._max_speed_rpm = s
+                self._choose_dt(s)
+
+    # -- stepping ------------------------------------------------------------------
+    def step(self, duration_s: float) -> ChunkResult:
+        """Advance sim time by duration_s (s); return every output sample of the chunk."""
+        if self.status is not SimStatus.RUNNING:
+            raise SimulatorStopped(f"simulator stopped at t = {self.t_s:.6f} s: "
+                                   f"{self.status_message}; call reset()")
+        if not (math.isfinite(duration_s) and duration_s >= 0):
+            raise ModelError(f"duration_s: got {duration_s!r}, allowed: >= 0 s")
+        self._t_target += duration_s
+        n_end = int(math.floor(self._t_target * self.output_rate_hz + 1e-7))
+        n_out = max(0, n_end - self._n_out)
+        na = len(self.active)
+        oq = np.empty((n_out, na)); ov = np.empty((n_out, na))
+        orig = np.empty((n_out, 3)); otq = np.empty((n_out, 4))
+        h, dec = self.dt_s, self.decimation
+        n_start = self._n_out * dec
+        tq, om = self._tq, self._om
+        mode = SPEED_MODES.index(self.speed_mode)
+        k = self._k
+        status, done = kernel.run(
+            self._q, self._v, self._rig, n_out, dec, h, n_start,
+            mode, float(self.asm.zp), self._theta_wrap,
+            tq.a0, tq.a1, int(round(tq.t0 / h)), int(round(tq.tr / h)),
+            float(om.a0[0]), float(om.a1[0]), int(round(om.t0 / h)), int(round(om.tr / h)),
+            self._P, self._rvec, self._gov, k["minv"], k["ks"], k["gi"], k["gv"],
+            k["shs"], k["shp"], k["kt"], k["cph"], k["sph"], k["ka"], k["kb"], k["em"],
+            k["tc"], k["td"], k["k0"], k["c"], k["b"], k["gapdamp"], self._qlim,
+            oq, ov, orig, otq)
+        n_done = done // dec
+        t = (self._n_out + 1 + np.arange(n_done)) * self.output_dt_s
+        self._n_out += n_done
+        if status != kernel.OK:
+            self.status = SimStatus.BLOWN_UP
+            self.status_message = (f"state blew up at t = {self.t_s:.6f} s (non-finite or "
+                                   f"beyond {self.params.integrator.blowup_factor:g}x the "
+                                   f"static scale); dt = {h:.4g} s")
+        return compute_outputs(self, t, oq[:n_done], ov[:n_done], orig[:n_done],
+                               otq[:n_done], self.status)
+
+    @property
+    def speed_rpm(self) -> float:
+        """Current rigid-body speed of the input pinions, rpm."""
+        return float(self._rig[1] / RPM)
+
+    @property
+    def mesh_frequency_hz(self) -> float:
+        return float(self._rig[1] * self.asm.zp / (2 * math.pi))
+
+    def full_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) over all 44 DOFs (vibration coordinates, the rigid rotation removed)."""
+        q = np.zeros(44); v = np.zeros(44)
+        q[self.active] = self._q
+        v[self.active] = self._v
+        return q, v
+
+
+def _vec2(name: str, v) -> np.ndarray:
+    a = np.asarray(v, float).reshape(-1)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ModelError(f"{name}: got {v!r}, allowed: two finite numbers (N m)")
+    return a
