@@ -5,7 +5,7 @@ serializes; :mod:`cfgstts_ros.ros.replay` publishes).
 Timestamps are integer nanoseconds everywhere.
 """
 
-from .errors import (IncompleteRecordingError, InvalidRecordingError, MetadataError,
+from .errors import (CdrError, IncompleteRecordingError, PlaybackError, InvalidRecordingError, MetadataError,
                      NotMcapError, NotRos2ProfileError, QosProfileError, RecordingError,
                      RecordingOpenError, SchemaNotFoundError, TruncatedRecordingError)
 from .qos import DEFAULT_QOS_YAML, QosSpec, parse_qos_yaml, playback_qos, qos_to_yaml
@@ -19,5 +19,5 @@ __all__ = [
     "parse_qos_yaml", "playback_qos", "qos_to_yaml",
     "RecordingError", "RecordingOpenError", "SchemaNotFoundError", "InvalidRecordingError",
     "NotMcapError", "NotRos2ProfileError", "TruncatedRecordingError",
-    "IncompleteRecordingError", "MetadataError", "QosProfileError",
+    "IncompleteRecordingError", "MetadataError", "QosProfileError", "CdrError", "PlaybackError",
 ]

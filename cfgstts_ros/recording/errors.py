@@ -51,3 +51,11 @@ class MetadataError(InvalidRecordingError):
 
 class QosProfileError(InvalidRecordingError):
     """A channel's ``offered_qos_profiles`` metadata cannot be parsed."""
+
+
+class CdrError(InvalidRecordingError):
+    """A payload is not a valid CDR encoding of the type its channel names."""
+
+
+class PlaybackError(RecordingError):
+    """Playback options that do not fit the recording (unknown topic, bad rate, ...)."""

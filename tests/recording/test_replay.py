@@ -1,0 +1,164 @@
+"""replay: real publishers in one process, a real subscriber in another, DDS on loopback."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from recording_helpers import PYTHON, REPO, float64_multi_array, ros_env, setup_test_process_env
+
+setup_test_process_env()
+
+from cfgstts_ros.recording import McapRecorder, RecordingReader  # noqa: E402
+from cfgstts_ros.recording.playback import (PlaybackError, PlaybackOptions,  # noqa: E402
+                                            parse_remaps, routes, window)
+
+PROBE = str(REPO / "tests" / "recording" / "probe_subscriber.py")
+EPOCH = 1_000_000_000_000
+PERIOD_NS = 20_000_000
+N = 50
+CF, LSC, SPEED, CLOCK = "/gearbox/contact_force", "/gearbox/lsc", "/gearbox/cmd/speed", "/clock"
+F64MA, F64, CLK = "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float64", \
+    "rosgraph_msgs/msg/Clock"
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    path = tmp_path_factory.mktemp("replay") / "run.mcap"
+    rng = np.random.default_rng(3)
+    with McapRecorder(path, chunk_bytes=20000) as rec:
+        cf = rec.add_channel(CF)
+        lsc = rec.add_channel(LSC)
+        sp = rec.add_channel(SPEED, F64)
+        ck = rec.add_channel(CLOCK, CLK)
+        for i in range(N):
+            t = EPOCH + (i + 1) * PERIOD_NS
+            rec.write(cf, float64_multi_array(rng.normal(size=(40, 11)))[1], t, i)
+            rec.write(lsc, float64_multi_array(rng.normal(size=(40, 5)))[1], t, i)
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = divmod((i + 1) * PERIOD_NS, 10**9)
+            rec.write(ck, serialize_message(clock), t, i)
+            if i in (5, 25, 45):
+                rec.write(sp, serialize_message(Float64(data=7000.0 + i)), t, i)
+    return path
+
+
+def _expected(path, topic):
+    with RecordingReader(path) as r:
+        return [(m.log_time_ns, m.data.hex()) for m in r.iter_messages(topics=[topic])]
+
+
+def _run_replay(path, args, subs, tmp_path, timeout=40.0, sigint_after=None):
+    """Start the probe, then replay; return (probe result, replay process)."""
+    env = ros_env()
+    out = tmp_path / f"probe_{time.monotonic_ns()}.json"
+    probe = subprocess.Popen([PYTHON, PROBE, str(out), *subs, "--timeout", str(timeout),
+                              "--idle", "0.7"], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert probe.stdout.readline().strip() == "ready"
+        cmd = [PYTHON, "-m", "cfgstts_ros.ros.replay", str(path), "--wait-for-subscribers",
+               "15", *args]
+        replay = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+        if sigint_after is not None:
+            time.sleep(sigint_after)
+            replay.send_signal(signal.SIGINT)
+        stdout, stderr = replay.communicate(timeout=timeout)
+        replay.stderr_text = stderr
+        probe.wait(timeout=timeout)
+    finally:
+        for p in (probe,):
+            if p.poll() is None:
+                p.kill()
+    with open(out) as f:
+        return json.load(f), replay
+
+
+def _check_timing(arrivals, log_times, rate, tol_ns=40_000_000):
+    arr = np.array(arrivals, dtype=np.int64) - arrivals[0]
+    expect = (np.array(log_times, dtype=np.int64) - log_times[0]) / rate
+    assert np.max(np.abs(arr - expect)) < tol_ns, np.max(np.abs(arr - expect))
+    gaps = np.diff(arr)
+    assert abs(np.median(gaps) - PERIOD_NS / rate) < 0.25 * PERIOD_NS / rate
+
+
+def test_replay_rate_1_counts_order_payload_timing(recording, tmp_path):
+    subs = [f"{CF}={F64MA}={N}", f"{LSC}={F64MA}={N}", f"{SPEED}={F64}=3", f"{CLOCK}={CLK}={N}"]
+    got, replay = _run_replay(recording, ["-q"], subs, tmp_path)
+    assert replay.returncode == 0, replay.stderr_text
+    for topic in (CF, LSC, SPEED, CLOCK):
+        expected = _expected(recording, topic)
+        assert [h for _, h in got[topic]] == [h for _, h in expected], topic  # count, order, bytes
+    _check_timing([a for a, _ in got[CF]], [t for t, _ in _expected(recording, CF)], 1.0)
+
+
+def test_replay_rate_2_topics_remap_clock(recording, tmp_path):
+    args = ["-q", "--rate", "2", "--topics", CF, SPEED, "--remap", f"{CF}:=/replayed/cf",
+            "--clock", "50"]
+    subs = [f"/replayed/cf={F64MA}={N}", f"{SPEED}={F64}=3", f"{LSC}={F64MA}",
+            f"{CF}={F64MA}", f"{CLOCK}={CLK}"]
+    got, replay = _run_replay(recording, args, subs, tmp_path)
+    assert replay.returncode == 0, replay.stderr_text
+    expected = _expected(recording, CF)
+    assert [h for _, h in got["/replayed/cf"]] == [h for _, h in expected]
+    assert got[LSC] == [] and got[CF] == []  # filtered out / remapped away
+    _check_timing([a for a, _ in got["/replayed/cf"]], [t for t, _ in expected], 2.0)
+
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+    clocks = [deserialize_message(bytes.fromhex(h), Clock) for _, h in got[CLOCK]]
+    ns = np.array([c.clock.sec * 10**9 + c.clock.nanosec for c in clocks])
+    # Our /clock at 50 Hz of wall time = 40 ms of log time at rate 2; the recorded
+    # /clock (sim time from 0.02 s) is replaced, so every stamp is an epoch-based log time.
+    assert np.all(ns >= EPOCH + PERIOD_NS) and np.all(ns <= EPOCH + N * PERIOD_NS)
+    assert np.all(np.diff(ns) == 40_000_000)
+    span_s = (N - 1) * PERIOD_NS / 1e9 / 2.0
+    assert abs(len(ns) - (span_s * 50 + 1)) <= 2
+
+
+def test_replay_loop_exclude_and_sigint_exit_0(recording, tmp_path):
+    subs = [f"{CF}={F64MA}={N + 5}", f"{LSC}={F64MA}", f"{SPEED}={F64}", f"{CLOCK}={CLK}"]
+    got, replay = _run_replay(recording, ["--loop", "--exclude-topics", LSC, "--rate", "4"],
+                              subs, tmp_path, timeout=20.0, sigint_after=4.0)
+    assert replay.returncode == 0, replay.stderr_text
+    assert got[LSC] == []
+    assert len(got[CF]) > N  # looped at least once past the end
+    expected = [h for _, h in _expected(recording, CF)]
+    assert [h for _, h in got[CF][:N]] == expected and got[CF][N][1] == expected[0]
+    assert "msgs" in replay.stderr_text  # progress bar drawn on stderr
+
+
+def test_replay_rejects_bad_files_and_options(recording, tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("not a recording")
+    env = ros_env()
+    out = subprocess.run([PYTHON, "-m", "cfgstts_ros.ros.replay", str(bad)], env=env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "not an MCAP file" in out.stderr
+    out = subprocess.run([PYTHON, "-m", "cfgstts_ros.ros.replay", str(recording), "--topics",
+                          "/nope"], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "'/nope'" in out.stderr and CF in out.stderr
+
+
+def test_playback_plan_is_pure(recording):
+    with RecordingReader(recording) as r:
+        opts = PlaybackOptions(start_offset_s=0.1, duration_s=0.2, exclude_topics=(LSC,))
+        sel = routes(r, opts)
+        assert set(sel) == {CF, SPEED, CLOCK}
+        start, end = window(r, opts)
+        assert (start, end) == (EPOCH + PERIOD_NS + 100_000_000, EPOCH + PERIOD_NS + 300_000_000)
+    assert parse_remaps(["/a:=/b"]) == {"/a": "/b"}
+    for bad in (dict(rate=0), dict(rate=float("nan")), dict(start_offset_s=-1),
+                dict(duration_s=0), dict(clock_hz=-5)):
+        with pytest.raises(PlaybackError):
+            PlaybackOptions(**bad)
+    with pytest.raises(PlaybackError, match="old_topic:=new_topic"):
+        parse_remaps(["/a=/b"])
