@@ -33,6 +33,8 @@ setup(
     entry_points={
         "console_scripts": [
             "gearbox = cfgstts_ros.ros.gearbox:main",
+            "replay = cfgstts_ros.ros.replay:main",
+            "resimulate = cfgstts_ros.recording.resimulate:main",
         ],
     },
 )
