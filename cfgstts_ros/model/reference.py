@@ -1,0 +1,89 @@
+"""The same right-hand side through scipy's solve_ivp: the tight reference solution.
+
+Constant speed (the `prescribed` case) and constant torques: the rigid rotation is
+Theta(t) = Omega t, the vibration state y = [q, v] over the simulator's active DOFs.
+The right-hand side calls the compiled kernel's own force routines, so the
+reference and the RK4 integrator can only differ by integration error.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import kernel
+from .simulator import RPM, Simulator
+
+
+@nb.njit(cache=True)
+def _rhs(t, y, om, zp, qv, minv, ks, gi, gv, shs, shp, kt, cph, sph, ka, kb, em, tc,
+         td, k0, c, b, gapdamp):
+    na = y.shape[0] // 2
+    q = y[:na]
+    v = y[na:]
+    nm = gi.shape[0]
+    kk = np.empty(nm); ee = np.empty(nm); eed = np.empty(nm)
+    th = zp * om * t
+    kernel._excite(math.cos(th), math.sin(th), zp * om, cph, sph, ka, kb, em, tc, td, k0,
+                   kk, ee, eed)
+    out = np.empty(2 * na)
+    acc = np.empty(na)
+    f = np.empty(na)
+    kernel._accel(q, v, kk, ee, eed, acc, f, minv, ks, gi, gv, shs, shp, kt, c, b,
+                  gapdamp, qv)
+    out[:na] = v
+    out[na:] = acc
+    return out
+
+
+def reference_solution(sim: Simulator, duration_s: float, *, method: str = "DOP853",
+                       rtol: float = 1e-11, atol: float | None = None,
+                       t_eval: np.ndarray | None = None):
+    """Integrate sim's model from its current state at constant speed and torques.
+
+    Returns (t_s, q, v) with q, v of shape (n, na) in the simulator's active DOFs,
+    plus the scipy result object. t_eval defaults to the simulator's output grid.
+    """
+    if sim.speed_mode != "prescribed":
+        raise ValueError("the reference solver covers the prescribed-speed case only")
+    k = sim._k
+    T = np.r_[sim.commanded()["input_torque_Nm"], sim.commanded()["load_torque_Nm"]]
+    qv = sim._P @ T
+    om = sim.commanded()["speed_rpm"] * RPM
+    t0 = sim.t_s
+    th0 = sim._rig[0]
+    y0 = np.r_[sim._q, sim._v]
+    na = len(sim._q)
+    if atol is None:   # displacement ~1e-4 m, velocity ~1e-1 m/s
+        atol = np.r_[np.full(na, 1e-14), np.full(na, 1e-11)]
+    if t_eval is None:
+        n = int(math.floor(duration_s * sim.output_rate_hz + 1e-7))
+        t_eval = (np.arange(1, n + 1)) * sim.output_dt_s
+    args = (om, float(sim.asm.zp), qv, k["minv"], k["ks"], k["gi"], k["gv"], k["shs"],
+            k["shp"], k["kt"], k["cph"], k["sph"], k["ka"], k["kb"], k["em"], k["tc"],
+            k["td"], k["k0"], k["c"], k["b"], k["gapdamp"])
+    shift = th0 / om if om > 0 else 0.0       # Theta(t) = th0 + om t
+
+    def f(t, y):
+        return _rhs(t + shift, y, *args)
+
+    sol = solve_ivp(f, (0.0, float(t_eval[-1])), y0, method=method, rtol=rtol,
+                    atol=atol, t_eval=t_eval, dense_output=False)
+    if not sol.success:
+        raise RuntimeError(f"reference solver failed: {sol.message}")
+    return t0 + sol.t, sol.y[:na].T, sol.y[na:].T, sol
+
+
+def forces_from_states(sim: Simulator, t_rel: np.ndarray, q: np.ndarray, v: np.ndarray
+                       ) -> np.ndarray:
+    """Contact forces (n, 10) for states at times t_rel after the simulator's current
+    time, at its constant commanded speed."""
+    from .outputs import compute_outputs
+    om = sim.commanded()["speed_rpm"] * RPM
+    orig = np.stack([sim._rig[0] + om * t_rel, np.full_like(t_rel, om),
+                     np.zeros_like(t_rel)], axis=1)
+    res = compute_outputs(sim, t_rel, np.ascontiguousarray(q), np.ascontiguousarray(v),
+                          orig, np.zeros((len(t_rel), 4)), sim.status)
+    return res.contact_force_N
