@@ -1,5 +1,9 @@
 """Model results -> ROS messages, without per-element Python loops.
 
+The node publishes the per-chunk messages as bytes encoded by cdr.py; the message
+objects built here are the reference those encodings are tested against, and what
+tests and tools use to read them back (``table_from_message``).
+
 Batched tables (``~/contact_force``, ``~/dte``, ``~/lsc``) are self-describing
 ``std_msgs/Float64MultiArray``: row-major (n, 1 + k) float64, column 0 = sim time in
 seconds, ``layout.dim[0]`` = ``sample`` (size n), ``layout.dim[1]``'s label = the column
@@ -96,24 +100,30 @@ def mesh_state_messages(res, idx: np.ndarray, stamps_ns: np.ndarray, names) -> l
     return out
 
 
-def operating_point_message(res, stamp_ns: int) -> JointState:
-    """The chunk's last sample as a JointState over OPERATING_POINT_NAMES.
-
+def operating_point_arrays(res) -> dict[str, np.ndarray]:
+    """The chunk's last sample over OPERATING_POINT_NAMES, each (4,):
     velocity = speed (rad/s: input shafts, upper face gear, tail gear), effort = applied
     torque (N·m: input torques, load torques), position = input-shaft twist (rad; NaN for
-    the two output members, which have no modelled shaft).
-    """
-    speed = np.array([res.shaft_speed_rad_s[-1, 0], res.shaft_speed_rad_s[-1, 1],
-                      res.gear_speed_rad_s[-1, 5], res.gear_speed_rad_s[-1, 4]])
-    torque = np.array([res.input_torque_Nm[-1, 0], res.input_torque_Nm[-1, 1],
-                       res.load_torque_Nm[-1, 0], res.load_torque_Nm[-1, 1]])
-    twist = np.array([res.shaft_twist_rad[-1, 0], res.shaft_twist_rad[-1, 1], np.nan, np.nan])
+    the two output members, which have no modelled shaft)."""
+    return {
+        "position": np.array([res.shaft_twist_rad[-1, 0], res.shaft_twist_rad[-1, 1],
+                              np.nan, np.nan]),
+        "velocity": np.array([res.shaft_speed_rad_s[-1, 0], res.shaft_speed_rad_s[-1, 1],
+                              res.gear_speed_rad_s[-1, 5], res.gear_speed_rad_s[-1, 4]]),
+        "effort": np.array([res.input_torque_Nm[-1, 0], res.input_torque_Nm[-1, 1],
+                            res.load_torque_Nm[-1, 0], res.load_torque_Nm[-1, 1]]),
+    }
+
+
+def operating_point_message(res, stamp_ns: int) -> JointState:
+    """~/operating_point as a message object (see operating_point_arrays)."""
+    op = operating_point_arrays(res)
     m = JointState()
     m.header.stamp = ns_to_time(stamp_ns)
     m.name = list(OPERATING_POINT_NAMES)
-    m.position = _doubles(twist)
-    m.velocity = _doubles(speed)
-    m.effort = _doubles(torque)
+    m.position = _doubles(op["position"])
+    m.velocity = _doubles(op["velocity"])
+    m.effort = _doubles(op["effort"])
     return m
 
 

@@ -7,58 +7,12 @@ state (or the recording failed); OK otherwise. Values are plain strings, as REP-
 """
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass, field
-
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from cfgstts_ros.ros.conversions import ns_to_time
 
 HARDWARE_ID = "cfgstts_virtual_gearbox"
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-
-
-@dataclass
-class MeshWindow:
-    """Contact statistics of the meshes over one diagnostics window.
-
-    contact: (10,) samples in contact (either flank); gap: (10,) samples in the backlash
-    gap; samples: total samples; lsc_min/lsc_max: (4,) extremes, NaN where undefined.
-    """
-
-    n_mesh: int = 10
-    n_lsc: int = 4
-    contact: np.ndarray = field(default=None)
-    gap: np.ndarray = field(default=None)
-    samples: int = 0
-    lsc_min: np.ndarray = field(default=None)
-    lsc_max: np.ndarray = field(default=None)
-
-    def __post_init__(self) -> None:
-        self.clear()
-
-    def clear(self) -> None:
-        self.contact = np.zeros(self.n_mesh, dtype=np.int64)
-        self.gap = np.zeros(self.n_mesh, dtype=np.int64)
-        self.samples = 0
-        self.lsc_min = np.full(self.n_lsc, np.nan)
-        self.lsc_max = np.full(self.n_lsc, np.nan)
-
-    def add(self, contact_state: np.ndarray, lsc: np.ndarray) -> None:
-        """Accumulate one chunk: contact_state (n, 10) int8, lsc (n, 4)."""
-        if contact_state.shape[0] == 0:
-            return
-        self.gap += np.count_nonzero(contact_state == 0, axis=0)
-        self.contact += contact_state.shape[0] - np.count_nonzero(contact_state == 0, axis=0)
-        self.samples += contact_state.shape[0]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN column: LSC undefined
-            self.lsc_min = np.fmin(self.lsc_min, np.nanmin(lsc, axis=0))
-            self.lsc_max = np.fmax(self.lsc_max, np.nanmax(lsc, axis=0))
-
-    def gap_fraction(self) -> np.ndarray:
-        return self.gap / self.samples if self.samples else np.zeros(self.n_mesh)
 
 
 def _kv(pairs) -> list[KeyValue]:
@@ -99,7 +53,8 @@ def simulation_status(prefix: str, s: dict) -> DiagnosticStatus:
     ]))
 
 
-def mesh_status(prefix: str, w: MeshWindow, mesh_names, lsc_names) -> DiagnosticStatus:
+def mesh_status(prefix: str, w, mesh_names, lsc_names) -> DiagnosticStatus:
+    """w: a cfgstts_ros.ros.status.LoopWindow (contact, gap, samples, lsc_min/max)."""
     frac = w.gap_fraction()
     lost = [n for n, f in zip(mesh_names, frac) if f > 0]
     if lost:

@@ -24,9 +24,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 import cfgstts_ros
+from cfgstts_ros.ros import cdr
 from cfgstts_ros.ros import conversions as conv
 
 #: QoS of every output: reliable, volatile, keep-last. The tables are deep enough to ride
@@ -47,12 +48,16 @@ OUTPUTS = (
     ("operating_point", "~/operating_point", JointState, DEFAULT_QOS),
     ("clock", "/clock", Clock, DEFAULT_QOS),
     ("diagnostics", "/diagnostics", DiagnosticArray, DEFAULT_QOS),
+    # Resets and pauses as JSON ({"event": ..., "sim_time_ns": ...}) so that a recording
+    # tells re-simulation about them.
+    ("events", "~/events", String, DEFAULT_QOS),
 )
 
 _TYPE_NAMES = {Float64MultiArray: "std_msgs/msg/Float64MultiArray",
                JointState: "sensor_msgs/msg/JointState",
                Clock: "rosgraph_msgs/msg/Clock",
-               DiagnosticArray: "diagnostic_msgs/msg/DiagnosticArray"}
+               DiagnosticArray: "diagnostic_msgs/msg/DiagnosticArray",
+               String: "std_msgs/msg/String"}
 
 
 class OutputError(RuntimeError):
@@ -102,11 +107,17 @@ class OutputSink:
         self._channels: dict[str, Any] = {}
         self.rerun = None
         self.rerun_error: str | None = None
+        self._mesh_enc = None
+        self._op_enc = cdr.JointStateEncoder(conv.OPERATING_POINT_NAMES)
         stem = recording_stem(values["recording_dir"], self._epoch_ns)
         if values["record"]:
             self._open_recorder(stem + ".mcap", values, model_params)
         if values["rerun"] != "off":
-            self._open_rerun(values, stem + ".rrd", model_params)
+            try:
+                self._open_rerun(values, stem + ".rrd", model_params)
+            except OutputError:
+                self.close()
+                raise
 
     # -- set-up ------------------------------------------------------------------------
     def _topic_filter(self, patterns: list[str]):
@@ -162,29 +173,38 @@ class OutputSink:
             raise OutputError(f"cannot start the Rerun mirror (rerun:={values['rerun']}): {exc}") from None
 
     # -- per chunk -----------------------------------------------------------------------
-    def _emit(self, key: str, msg, sim_ns: int) -> None:
-        self.pubs[key].publish(msg)
+    def _emit_raw(self, key: str, data: bytes, sim_ns: int) -> None:
+        """Publish serialized bytes on ``key``'s topic and record the same bytes."""
+        self.pubs[key].publish(data)
         ch = self._channels.get(key)
         if ch is not None:
-            self.recorder.write(ch, serialize_message(msg), self._epoch_ns + sim_ns, time.time_ns())
+            self.recorder.write(ch, data, self._epoch_ns + sim_ns, time.time_ns())
+
+    def _emit(self, key: str, msg, sim_ns: int) -> None:
+        """Publish a message object (serialized once, for the wire and the recording)."""
+        self._emit_raw(key, serialize_message(msg), sim_ns)
 
     def publish_chunk(self, res, labels: dict[str, str], end_ns: int, monitor_idx, monitor_ns,
                       mesh_names) -> None:
         """Publish one chunk on every output topic, then /clock; record; mirror to Rerun.
 
-        res: ChunkResult. labels: dim[1] labels for the tables. end_ns: sim time of the
-        chunk's last sample. monitor_idx / monitor_ns: the decimated monitor samples.
+        res: ChunkResult (t_s already in node sim time). labels: dim[1] labels of the
+        tables. end_ns: sim time of the chunk's last sample, ns. monitor_idx (m,) /
+        monitor_ns (m,): the decimated ~/mesh_state samples and their sim times, ns.
         """
         t = res.t_s
-        self._emit("contact_force", conv.table_message(t, res.contact_force_N, labels["contact_force"]), end_ns)
-        self._emit("dte", conv.table_message(t, res.dte_m, labels["dte"]), end_ns)
-        self._emit("lsc", conv.table_message(t, res.lsc, labels["lsc"]), end_ns)
-        if len(monitor_idx):
-            for m, ns in zip(conv.mesh_state_messages(res, monitor_idx, monitor_ns, mesh_names),
-                             monitor_ns):
-                self._emit("mesh_state", m, int(ns))
-        self._emit("operating_point", conv.operating_point_message(res, end_ns), end_ns)
-        self._emit("clock", conv.clock_message(end_ns), end_ns)
+        self._emit_raw("contact_force", cdr.table(t, res.contact_force_N, labels["contact_force"]), end_ns)
+        self._emit_raw("dte", cdr.table(t, res.dte_m, labels["dte"]), end_ns)
+        self._emit_raw("lsc", cdr.table(t, res.lsc, labels["lsc"]), end_ns)
+        if self._mesh_enc is None:
+            self._mesh_enc = cdr.JointStateEncoder(mesh_names)
+        for i, ns in zip(monitor_idx, monitor_ns):
+            self._emit_raw("mesh_state", self._mesh_enc(
+                int(ns), res.dte_m[i], res.dte_rate_m_s[i], res.contact_force_N[i]), int(ns))
+        op = conv.operating_point_arrays(res)
+        self._emit_raw("operating_point", self._op_enc(
+            end_ns, op["position"], op["velocity"], op["effort"]), end_ns)
+        self._emit_raw("clock", cdr.clock(end_ns), end_ns)
         if self.rerun is not None:
             try:
                 self.rerun.log_chunk(res)
@@ -195,6 +215,9 @@ class OutputSink:
 
     def publish_diagnostics(self, msg: DiagnosticArray, sim_ns: int) -> None:
         self._emit("diagnostics", msg, sim_ns)
+
+    def publish_event(self, event_json: str, sim_ns: int) -> None:
+        self._emit("events", String(data=event_json), sim_ns)
 
     def record_command(self, key: str, msg, apply_ns: int, received_wall_ns: int) -> None:
         """Record a command as received, at the sim time it is applied (accepted or not)."""

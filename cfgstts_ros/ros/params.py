@@ -133,8 +133,8 @@ def _descriptor(spec: Spec) -> ParameterDescriptor:
 def _coerce_int_overrides(node) -> None:
     """Let ``-p duration_s:=10`` mean 10.0: the launch-argument parser types ``10`` as an
     integer, which a DOUBLE parameter would refuse. Only exact int -> float widening of
-    overrides of our own DOUBLE / DOUBLE_ARRAY parameters; anything else is left for the
-    type check to reject."""
+    overrides of our own DOUBLE / DOUBLE_ARRAY parameters, and YAML's bare ``off`` (read
+    as false) for ``rerun``; anything else is left for the type check to reject."""
     overrides = node._parameter_overrides  # rclpy keeps CLI/params-file overrides here
     for spec in SPECS:
         p = overrides.get(spec.name)
@@ -142,6 +142,10 @@ def _coerce_int_overrides(node) -> None:
             continue
         if isinstance(spec.default, float) and p.type_ == Parameter.Type.INTEGER:
             overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(p.value))
+        elif isinstance(spec.default, str) and p.type_ == Parameter.Type.BOOL \
+                and not p.value and "off" in spec.choices:
+            # YAML 1.1 (the params-file and -p parser) reads a bare `off` as false.
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.STRING, "off")
         elif (isinstance(spec.default, list) and spec.default
               and isinstance(spec.default[0], float) and p.type_ == Parameter.Type.INTEGER_ARRAY):
             overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
