@@ -71,6 +71,6 @@ governor:
   max_correction_Nm: 5000.0
 
 integrator:
-  steps_per_mesh_period: 20        # automatic step: dt <= Tm / this ...
+  steps_per_mesh_period: 25        # automatic step: dt <= Tm / this (RK4 vs DOP853 <= 1 % RMS force)
   stability_fraction: 0.5          # ... and dt <= this x the RK4 limit of the highest mode
   blowup_factor: 1000.0            # |q| beyond this x the static scale -> simulator stops
