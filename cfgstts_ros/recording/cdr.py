@@ -88,3 +88,146 @@ def decode_float64_multi_array(buf: bytes) -> MultiArray:
         raise CdrError(f"Float64MultiArray: {n} values announced, {len(buf) - pos} bytes left")
     data = np.frombuffer(buf, dtype=np.dtype(np.float64).newbyteorder(e), count=n, offset=pos)
     return MultiArray(tuple(dims), data_offset, data)
+
+
+class JointStateData(NamedTuple):
+    """A decoded sensor_msgs/JointState: header stamp (integer ns), names, arrays."""
+
+    stamp_ns: int
+    frame_id: str
+    name: Tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class _Cursor:
+    """Aligned reads from a CDR body (alignment counted from after the 4-byte header)."""
+
+    def __init__(self, buf: bytes, what: str) -> None:
+        self.buf, self.what, self.e = buf, what, _endian(buf, what)
+        self.pos = 4
+
+    def _align(self, n: int) -> None:
+        self.pos += (-(self.pos - 4)) % n
+
+    def u32(self) -> int:
+        self._align(4)
+        try:
+            (v,) = struct.unpack_from(self.e + "I", self.buf, self.pos)
+        except struct.error as exc:
+            raise CdrError(f"{self.what}: payload cut short ({len(self.buf)} bytes)") from exc
+        self.pos += 4
+        return v
+
+    def i32(self) -> int:
+        v = self.u32()
+        return v - (1 << 32) if v >= 1 << 31 else v
+
+    def string(self) -> str:
+        n = self.u32()
+        raw = self.buf[self.pos:self.pos + n]
+        if len(raw) != n:
+            raise CdrError(f"{self.what}: string runs past the end")
+        self.pos += n
+        return raw[:-1].decode("utf-8") if n else ""
+
+    def f64_seq(self) -> np.ndarray:
+        n = self.u32()
+        if n:
+            self._align(8)
+        if self.pos + 8 * n > len(self.buf):
+            raise CdrError(f"{self.what}: {n} values announced, "
+                           f"{len(self.buf) - self.pos} bytes left")
+        out = np.frombuffer(self.buf, np.dtype(np.float64).newbyteorder(self.e), n, self.pos)
+        self.pos += 8 * n
+        return out
+
+
+def decode_joint_state(buf: bytes) -> JointStateData:
+    """``sensor_msgs/msg/JointState`` CDR -> JointStateData (arrays view buf)."""
+    c = _Cursor(buf, "JointState")
+    sec, nsec = c.i32(), c.u32()
+    frame = c.string()
+    names = tuple(c.string() for _ in range(c.u32()))
+    pos, vel, eff = c.f64_seq(), c.f64_seq(), c.f64_seq()
+    return JointStateData(sec * 1_000_000_000 + nsec, frame, names, pos, vel, eff)
+
+
+def decode_clock(buf: bytes) -> int:
+    """``rosgraph_msgs/msg/Clock`` CDR -> the clock, integer ns."""
+    c = _Cursor(buf, "Clock")
+    sec, nsec = c.i32(), c.u32()
+    return sec * 1_000_000_000 + nsec
+
+
+# ---------------------------------------------------------------------- encoders
+class _Out:
+    """CDR little-endian writer mirroring _Cursor (used to write re-simulated runs)."""
+
+    def __init__(self) -> None:
+        self.parts = bytearray(b"\x00\x01\x00\x00")
+
+    def _align(self, n: int) -> None:
+        self.parts += b"\x00" * ((-(len(self.parts) - 4)) % n)
+
+    def u32(self, v: int) -> None:
+        self._align(4)
+        self.parts += struct.pack("<I", v)
+
+    def i32(self, v: int) -> None:
+        self._align(4)
+        self.parts += struct.pack("<i", v)
+
+    def string(self, s: str) -> None:
+        raw = s.encode("utf-8") + b"\x00"
+        self.u32(len(raw))
+        self.parts += raw
+
+    def f64_seq(self, values) -> None:
+        arr = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
+        self.u32(arr.size)
+        if arr.size:
+            self._align(8)
+        self.parts += arr.tobytes()
+
+    def bytes(self) -> bytes:
+        return bytes(self.parts)
+
+
+def encode_float64_multi_array(dims, data, data_offset: int = 0) -> bytes:
+    """CDR of a Float64MultiArray: ``dims`` as (label, size, stride), flat ``data``."""
+    out = _Out()
+    out.u32(len(dims))
+    for label, size, stride in dims:
+        out.string(label)
+        out.u32(int(size))
+        out.u32(int(stride))
+    out.u32(int(data_offset))
+    out.f64_seq(data)
+    return out.bytes()
+
+
+def encode_joint_state(stamp_ns: int, names, position, velocity, effort,
+                       frame_id: str = "") -> bytes:
+    """CDR of a sensor_msgs/JointState stamped ``stamp_ns`` (integer ns, >= 0)."""
+    out = _Out()
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    out.i32(sec)
+    out.u32(nsec)
+    out.string(frame_id)
+    out.u32(len(names))
+    for n in names:
+        out.string(n)
+    for arr in (position, velocity, effort):
+        out.f64_seq(arr)
+    return out.bytes()
+
+
+def encode_clock(ns: int) -> bytes:
+    """CDR of a rosgraph_msgs/Clock at ``ns`` (integer ns, >= 0)."""
+    out = _Out()
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    out.i32(sec)
+    out.u32(nsec)
+    return out.bytes()

@@ -49,3 +49,43 @@ def test_bad_payloads():
     _, data = float64_multi_array(np.ones((4, 4)))
     with pytest.raises(CdrError, match="announced|cut short"):
         decode_float64_multi_array(data[:-9])
+
+
+def _same_message(ours, ref, type_name):
+    """The same fields through mcap_ros2's decoder. (Fast-CDR leaves alignment padding
+    uninitialized and may reserve trailing bytes for empty float64 sequences, so raw
+    bytes can differ where no field lives.)"""
+    assert len(ours) <= len(ref)
+    a, b = _mcap_ros2(type_name, ours), _mcap_ros2(type_name, ref)
+    assert repr(a) == repr(b)
+
+
+def test_encoders_match_rclpy():
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from cfgstts_ros.recording.cdr import (decode_clock, decode_joint_state, encode_clock,
+                                           encode_float64_multi_array, encode_joint_state)
+    values = np.random.default_rng(2).normal(size=(7, 4))
+    msg, data = float64_multi_array(values, ("sample", "t_s,x,y,z"))
+    dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    _same_message(encode_float64_multi_array(dims, values.ravel()), data,
+                  "std_msgs/msg/Float64MultiArray")
+    for names in (["left_input", "tail"], ["a"], []):
+        k = len(names)
+        js = JointState(name=names, position=list(values[0, :k]), velocity=list(values[1, :k]),
+                        effort=list(values[2, :k]))
+        js.header.stamp.sec, js.header.stamp.nanosec = 3, 141592653
+        js.header.frame_id = "gear" if k == 1 else ""
+        ref = serialize_message(js)
+        ours = encode_joint_state(3_141_592_653, names, values[0, :k], values[1, :k],
+                                  values[2, :k], frame_id=js.header.frame_id)
+        _same_message(ours, ref, "sensor_msgs/msg/JointState")
+        back = decode_joint_state(ref)
+        assert back.stamp_ns == 3_141_592_653 and list(back.name) == names
+        np.testing.assert_array_equal(back.effort, values[2, :k])
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = 12, 5
+    _same_message(encode_clock(12_000_000_005), serialize_message(clock), "rosgraph_msgs/msg/Clock")
+    assert decode_clock(serialize_message(clock)) == 12_000_000_005
