@@ -1,0 +1,117 @@
+"""Node parameters: descriptors, ranges, read-only flags, and start-up refusal of bad values."""
+import subprocess
+import sys
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from cfgstts_ros.ros import params as prm
+
+
+@pytest.fixture
+def make_node(ros_domain):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    nodes = []
+
+    def make(**overrides):
+        node = rclpy.create_node("gearbox", context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+        nodes.append(node)
+        return node
+
+    yield make
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_every_parameter_is_declared_with_description_range_and_read_only(make_node):
+    node = make_node()
+    values = prm.declare(node)
+    assert set(values) == {s.name for s in prm.SPECS}
+    for spec in prm.SPECS:
+        d = node.describe_parameter(spec.name)
+        assert d.description.startswith(spec.description)
+        assert d.read_only == spec.read_only, spec.name
+        if spec.lo is not None and spec.length is None:
+            r = d.floating_point_range[0]
+            assert (r.from_value, r.to_value) == (spec.lo, spec.hi)
+    # only what cannot change the simulated outputs is writable at run time
+    assert [s.name for s in prm.SPECS if not s.read_only] == ["real_time_factor"]
+    assert values["speed_rpm"] == 7600.0 and values["input_torque_Nm"] == [2136.0, 2136.0]
+
+
+def test_integer_overrides_of_double_parameters_are_widened(make_node):
+    node = make_node(duration_s=10, input_torque_Nm=[1000, 2000], rerun=False)
+    values = prm.declare(node)
+    assert values["duration_s"] == 10.0 and isinstance(values["duration_s"], float)
+    assert values["input_torque_Nm"] == [1000.0, 2000.0]
+    assert values["rerun"] == "off"   # YAML's bare `off`
+
+
+def test_read_only_parameter_cannot_be_changed_at_run_time(make_node):
+    node = make_node()
+    prm.declare(node)
+    res = node.set_parameters([Parameter("speed_rpm", value=5000.0)])[0]
+    assert not res.successful and "read-only" in res.reason
+    assert node.set_parameters([Parameter("real_time_factor", value=2.0)])[0].successful
+    res = node.set_parameters([Parameter("real_time_factor", value=-1.0)])[0]
+    assert not res.successful
+
+
+@pytest.mark.parametrize("overrides,needles", [
+    ({"chunk_period_s": 5.0}, ["'chunk_period_s'", "5.0", "0.001 .. 1 s"]),
+    ({"real_time_factor": -0.5}, ["'real_time_factor'", "-0.5", "0 .. 1000"]),
+    ({"speed_mode": "cruise"}, ["'speed_mode'", "'cruise'", "'prescribed', 'free', 'governed'"]),
+    ({"input_torque_Nm": [1.0, 2.0, 3.0]}, ["'input_torque_Nm'", "[1.0, 2.0, 3.0]", "2 numbers"]),
+    ({"load_torque_Nm": [2e5, 0.0]}, ["'load_torque_Nm'", "cmd_max_load_torque_Nm"]),
+    ({"load_torque_Nm": [1e9, 0.0]}, ["'load_torque_Nm'", "1e+07 N·m"]),
+    ({"output_rate_hz": "fast"}, ["'output_rate_hz'", "'fast'", "wrong type"]),
+    ({"monitor_rate_hz": 30000.0}, ["'monitor_rate_hz'", "30000.0", "output_rate_hz = 20000"]),
+    ({"speed_rpm": 20000.0}, ["'speed_rpm'", "20000.0", "0 .. 12000 rpm"]),
+    ({"rerun_url": "rerun+http://192.168.1.5:9876/proxy"}, ["'rerun_url'", "loopback"]),
+    ({"rerun": "cloud"}, ["'rerun'", "'cloud'", "'off', 'save', 'spawn', 'connect'"]),
+    ({"record_topics": ["dte", ""]}, ["'record_topics'", "non-empty"]),
+    ({"scenario": "x.yaml"}, ["'scenario'", "not supported"]),
+    ({"chunk_perod_s": 0.02}, ["unknown parameter", "chunk_perod_s"]),
+])
+def test_bad_value_names_parameter_value_and_allowed(make_node, overrides, needles):
+    node = make_node(**overrides)
+    with pytest.raises(prm.ParamError) as ei:
+        prm.declare(node)
+    for n in needles:
+        assert n in str(ei.value), (n, str(ei.value))
+
+
+def test_validate_is_pure_and_usable_on_recorded_parameters():
+    values = {s.name: s.default for s in prm.SPECS}
+    prm.validate(values)
+    values["ramp_s"] = float("nan")
+    with pytest.raises(prm.ParamError, match="'ramp_s' = nan"):
+        prm.validate(values)
+
+
+@pytest.mark.parametrize("args,needles", [
+    (["-p", "chunk_period_s:=5.0"], ["chunk_period_s", "5.0", "0.001 .. 1 s"]),
+    (["-p", "model_config:=/nonexistent/model.yaml"], ["model_config", "/nonexistent/model.yaml"]),
+    (["-p", "dt_s:=0.0009"], ["dt_s", "0.0009", "stability limit"]),
+])
+def test_bad_parameter_stops_start_up(gearbox, args, needles):
+    p = gearbox(*args)
+    rc = p.wait(60)
+    out = p.output()
+    assert rc == 2, out
+    assert "cannot start" in out
+    for n in needles:
+        assert n in out, (n, out)
+    assert "duration reached" not in out and "t=" not in out   # nothing ran
+
+
+def test_commands_and_model_modules_import_no_ros():
+    code = ("import sys, cfgstts_ros.commands, cfgstts_ros.model; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rerun', 'mcap')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
