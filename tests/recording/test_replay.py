@@ -162,3 +162,32 @@ def test_playback_plan_is_pure(recording):
             PlaybackOptions(**bad)
     with pytest.raises(PlaybackError, match="old_topic:=new_topic"):
         parse_remaps(["/a=/b"])
+
+
+@pytest.mark.skipif(not (REPO / "cfgstts_ros" / "ros" / "gearbox.py").exists(),
+                    reason="the gearbox node is not in the tree yet")
+def test_replay_of_a_real_node_recording(tmp_path):
+    """The node records 1 s of sim time as fast as it can; replay at rate 1 follows
+    sim time (log time = epoch + sim time) and delivers the recorded bytes."""
+    folder = tmp_path / "node"
+    folder.mkdir()
+    node = subprocess.run(
+        [PYTHON, "-m", "cfgstts_ros.ros.gearbox", "--ros-args", "-p", "rerun:=off",
+         "-p", f"recording_dir:={folder}", "-p", "duration_s:=1.0",
+         "-p", "real_time_factor:=0.0", "-p", "status_period_s:=0.0"],
+        env=ros_env(), capture_output=True, text=True, timeout=120)
+    assert node.returncode == 0, node.stderr
+    (path,) = folder.glob("*.mcap")
+    with RecordingReader(path) as r:
+        counts = {t: c.message_count for t, c in r.channels.items()}
+    topics = {"/gearbox/contact_force": F64MA, "/gearbox/operating_point":
+              "sensor_msgs/msg/JointState", "/gearbox/mesh_state": "sensor_msgs/msg/JointState",
+              CLOCK: CLK}
+    subs = [f"{t}={ty}={counts[t]}" for t, ty in topics.items()]
+    got, replay = _run_replay(path, ["-q", "--topics", *topics], subs, tmp_path)
+    assert replay.returncode == 0, replay.stderr_text
+    for topic in topics:
+        assert [h for _, h in got[topic]] == [h for _, h in _expected(path, topic)], topic
+    assert counts["/gearbox/contact_force"] == 50 and counts["/gearbox/mesh_state"] == 200
+    expected = _expected(path, "/gearbox/contact_force")
+    _check_timing([a for a, _ in got["/gearbox/contact_force"]], [t for t, _ in expected], 1.0)
