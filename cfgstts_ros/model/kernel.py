@@ -37,25 +37,52 @@ def _ramp(a0, a1, n, n0, nr):
 
 
 @nb.njit(cache=True, inline="always")
-def _excite(ct, st, wdot, cph, sph, ka, kb, em, tc, td, k0, kk, ee, eed):
-    """Per-mesh stiffness kk (N/m), TE ee (m) and TE rate eed (m/s) at mesh phase
-    cos ct, sin st and phase rate wdot (rad/s)."""
-    nh = ka.shape[0]
+def _excite(th, ct, st, wdot, ex, kk, ee, eed):
+    """Per-mesh stiffness kk (N/m), TE ee (m) and TE rate eed (m/s).
+
+    th: mesh phase Zp * Theta (rad) with cos ct, sin st; wdot its rate (rad/s).
+    ex: excitation tuple (see Simulator._excitation_data): per-mesh phase offsets
+    (cos, sin of n * phase), per-mesh harmonics, mean stiffness and TE, and the
+    condition terms: tooth-window faults and once-per-revolution TE sinusoids.
+    """
+    cph, sph, ka, kb, em, tc, td, k0, phase, tfi, tf, sfi, sf = ex
+    nh = ka.shape[1]
     for i in range(kk.shape[0]):
         k = 1.0
-        e = em
+        e = em[i]
         ed = 0.0
         cn, sn = ct, st              # cos, sin of n * theta_m by recurrence
         for h in range(nh):
             ci = cn * cph[i, h] + sn * sph[i, h]     # cos(n (theta - phase_i))
             si = sn * cph[i, h] - cn * sph[i, h]
-            k += ka[h] * ci + kb[h] * si
-            e += tc[h] * ci + td[h] * si
-            ed += (h + 1) * wdot * (td[h] * ci - tc[h] * si)
+            k += ka[i, h] * ci + kb[i, h] * si
+            e += tc[i, h] * ci + td[i, h] * si
+            ed += (h + 1) * wdot * (td[i, h] * ci - tc[i, h] * si)
             cn, sn = cn * ct - sn * st, sn * ct + cn * st
         kk[i] = k * k0[i]
         ee[i] = e
         eed[i] = ed
+    # tooth-local faults: a raised-cosine window of `width` mesh cycles, centred
+    # on the cycles in which the faulty tooth engages this mesh (once a revolution)
+    for f in range(tfi.shape[0]):
+        i = tfi[f]
+        period, offset, width, depth, te_add = tf[f, 0], tf[f, 1], tf[f, 2], tf[f, 3], tf[f, 4]
+        c = (th - phase[i]) / (2.0 * math.pi)
+        u = (c - offset + 0.5 * width) % period
+        if u < width:
+            a = 2.0 * math.pi * u / width
+            w = 0.5 * (1.0 - math.cos(a))
+            kk[i] *= 1.0 - depth * w
+            ee[i] += te_add * w
+            eed[i] += te_add * 0.5 * math.sin(a) * (2.0 * math.pi / width) * wdot / (2.0 * math.pi)
+    # once-per-revolution TE (eccentricity / run-out): amp cos(2 pi c / period + ph)
+    for f in range(sfi.shape[0]):
+        i = sfi[f]
+        period, amp, ph = sf[f, 0], sf[f, 1], sf[f, 2]
+        c = (th - phase[i]) / (2.0 * math.pi)
+        arg = 2.0 * math.pi * c / period + ph
+        ee[i] += amp * math.cos(arg)
+        eed[i] -= amp * math.sin(arg) * wdot / period
 
 
 @nb.njit(cache=True, inline="always")
@@ -89,8 +116,7 @@ def _accel(q, v, kk, ee, eed, out, f, minv, ks, gi, gv, shs, shp, kt, c, b, gapd
 @nb.njit(cache=True)
 def run(q, v, rig, n_out, dec, h, n_start,
         mode, zp, theta_wrap, tq0, tq1, tq_n0, tq_nr, om0, om1, om_n0, om_nr,
-        P, rvec, gov, minv, ks, gi, gv, shs, shp, kt, cph, sph, ka, kb, em, tc, td,
-        k0, c, b, gapdamp, qlim,
+        P, rvec, gov, minv, ks, gi, gv, shs, shp, kt, ex, c, b, gapdamp, qlim,
         out_q, out_v, out_rig, out_tq):
     """Advance n_out * dec RK4 steps of size h (s), recording every dec-th state.
 
@@ -159,12 +185,9 @@ def run(q, v, rig, n_out, dec, h, n_start,
             w1 = zp * om
             w2 = zp * (om + a * hh)
             w3 = zp * (om + a * h)
-            _excite(math.cos(t1), math.sin(t1), w1, cph, sph, ka, kb, em, tc, td, k0,
-                    kk1, ee1, ed1)
-            _excite(math.cos(t2), math.sin(t2), w2, cph, sph, ka, kb, em, tc, td, k0,
-                    kk2, ee2, ed2)
-            _excite(math.cos(t3), math.sin(t3), w3, cph, sph, ka, kb, em, tc, td, k0,
-                    kk3, ee3, ed3)
+            _excite(t1, math.cos(t1), math.sin(t1), w1, ex, kk1, ee1, ed1)
+            _excite(t2, math.cos(t2), math.sin(t2), w2, ex, kk2, ee2, ed2)
+            _excite(t3, math.cos(t3), math.sin(t3), w3, ex, kk3, ee3, ed3)
             _accel(q, v, kk1, ee1, ed1, acc, f, minv, ks, gi, gv, shs, shp, kt,
                    c, b, gapdamp, qv)
             for d in range(na):
@@ -216,8 +239,8 @@ def run(q, v, rig, n_out, dec, h, n_start,
 
 
 @nb.njit(cache=True)
-def mesh_outputs(oq, ov, orig, zp, gi, gv, cph, sph, ka, kb, em, tc, td, k0, c, b,
-                 gapdamp, F, dte, rate, delta, state, kk):
+def mesh_outputs(oq, ov, orig, zp, gi, gv, ex, c, b, gapdamp, F, dte, rate, delta,
+                 state, kk):
     """Per-sample mesh quantities with the integrator's own formulas.
 
     oq, ov (n, na) vibration states; orig (n, 3) rigid [Theta, Omega, I]. Fills
@@ -230,8 +253,7 @@ def mesh_outputs(oq, ov, orig, zp, gi, gv, cph, sph, ka, kb, em, tc, td, k0, c, 
     kr = np.empty(nm)
     for o in range(oq.shape[0]):
         t = zp * orig[o, 0]
-        _excite(math.cos(t), math.sin(t), zp * orig[o, 1], cph, sph, ka, kb, em, tc, td,
-                k0, kr, ee, eed)
+        _excite(t, math.cos(t), math.sin(t), zp * orig[o, 1], ex, kr, ee, eed)
         for i in range(nm):
             g = 0.0
             r = 0.0

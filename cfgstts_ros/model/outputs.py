@@ -58,10 +58,8 @@ def compute_outputs(sim, t, oq, ov, orig, otq, status) -> ChunkResult:
     F = np.empty((n, 10)); dte = np.empty((n, 10)); rate = np.empty((n, 10))
     delta = np.empty((n, 10)); state = np.empty((n, 10), np.int8); k = np.empty((n, 10))
     kd = sim._k
-    kernel.mesh_outputs(oq, ov, orig, float(a.zp), kd["gi"], kd["gv"], kd["cph"],
-                        kd["sph"], kd["ka"], kd["kb"], kd["em"], kd["tc"], kd["td"],
-                        kd["k0"], kd["c"], kd["b"], kd["gapdamp"], F, dte, rate, delta,
-                        state, k)
+    kernel.mesh_outputs(oq, ov, orig, float(a.zp), kd["gi"], kd["gv"], kd["ex"], kd["c"],
+                        kd["b"], kd["gapdamp"], F, dte, rate, delta, state, k)
     qt = oq[:, tr.ravel()].reshape(n, 7, 3)
     ks = a.k_support[_TRANS]
     gen = (F @ a.G[:, _TRANS.ravel()]).reshape(n, 7, 3)     # G^T F on translations

@@ -109,10 +109,19 @@ class Simulator:
             shs=np.array([pos[s] for s in SHAFT_DOF], np.int64),
             shp=np.array([pos[dof(0, "theta_z")], pos[dof(1, "theta_z")]], np.int64),
             kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
-            cph=np.cos(np.outer(a.phase, nn)), sph=np.sin(np.outer(a.phase, nn)),
-            ka=ka, kb=kb, em=p.mesh.te_mean_m, tc=tc, td=td,
-            k0=np.full(10, a.k0), c=np.full(10, a.c), b=np.full(10, a.b),
+            c=np.full(10, a.c), b=np.full(10, a.b),
             gapdamp=bool(p.mesh.damping_in_gap))
+        self._cph = np.cos(np.outer(a.phase, nn))
+        self._sph = np.sin(np.outer(a.phase, nn))
+        self._healthy = dict(
+            k0=np.full(10, a.k0), backlash=np.full(10, a.b), support=a.k_support.copy(),
+            shaft_kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
+            stiffness_harmonics=np.stack([np.tile(ka, (10, 1)), np.tile(kb, (10, 1))], -1),
+            te_mean=np.full(10, p.mesh.te_mean_m),
+            te_harmonics=np.stack([np.tile(tc, (10, 1)), np.tile(td, (10, 1))], -1),
+            tooth_faults=np.zeros((0, 6)), te_sinusoids=np.zeros((0, 4)))
+        self._condition = {k: v.copy() for k, v in self._healthy.items()}
+        self._apply_condition()
         self._P = np.ascontiguousarray(P[self.active])
         self._rvec = (a.phi @ B) / a.rigid_inertia
         g = p.governor
@@ -144,6 +153,84 @@ class Simulator:
             dec = max(1, math.ceil(self.output_dt_s / lim * (1 - 1e-12)))
         self.decimation = dec
         self.dt_s = self.output_dt_s / dec
+
+    # -- gear condition (faults, wear, degradation) ---------------------------------
+    _COND_SHAPES = {"k0": (10,), "backlash": (10,), "support": (44,), "shaft_kt": (2,),
+                    "te_mean": (10,)}
+
+    def condition(self) -> dict:
+        """The condition in force (copies): see set_condition."""
+        return {k: v.copy() for k, v in self._condition.items()}
+
+    def healthy_condition(self) -> dict:
+        """The condition of the configured, healthy gearbox (copies)."""
+        return {k: v.copy() for k, v in self._healthy.items()}
+
+    def set_condition(self, **changes) -> None:
+        """Change the gearbox's condition from the next step on (chunk boundary).
+
+        k0 (10,) N/m mean mesh stiffness; backlash (10,) m half-values; support (44,)
+        N/m bearing stiffness per DOF; shaft_kt (2,) N m/rad; te_mean (10,) m;
+        stiffness_harmonics (10, nh, 2) relative [a_n, b_n]; te_harmonics (10, nh, 2)
+        m [c_n, d_n]; tooth_faults (nf, 6) rows [mesh, period_cycles, offset_cycles,
+        width_cycles, stiffness_loss 0..1, te_add_m]: the mesh stiffness drops by
+        loss x a raised-cosine window (and TE rises by te_add) over `width` mesh
+        cycles centred on cycle `offset` of every `period` (one revolution of the
+        faulty gear, in mesh cycles counted at that mesh); te_sinusoids (ns, 4) rows
+        [mesh, period_cycles, amplitude_m, phase_rad]: TE += amp cos(2 pi c / period
+        + phase), c the mesh cycle count. Unchanged keys keep their values.
+        """
+        nh = self._healthy["stiffness_harmonics"].shape[1]
+        shapes = dict(self._COND_SHAPES, stiffness_harmonics=(10, nh, 2),
+                      te_harmonics=(10, nh, 2))
+        new = {}
+        for key, val in changes.items():
+            if key not in self._healthy:
+                raise ModelError(f"set_condition: unknown key {key!r}; allowed: "
+                                 f"{sorted(self._healthy)}")
+            a = np.array(val, float)
+            if key in ("tooth_faults", "te_sinusoids"):
+                w = 6 if key == "tooth_faults" else 4
+                a = a.reshape(-1, w) if a.size else np.zeros((0, w))
+                if a.ndim != 2 or a.shape[1] != w:
+                    raise ModelError(f"set_condition: {key} must have rows of {w} numbers")
+                if np.any((a[:, 0] < 0) | (a[:, 0] > 9) | (a[:, 0] != np.round(a[:, 0]))):
+                    raise ModelError(f"set_condition: {key} mesh index must be 0..9, got "
+                                     f"{a[:, 0].tolist()}")
+                if np.any(a[:, 1] <= 0):
+                    raise ModelError(f"set_condition: {key} period must be > 0 cycles")
+                if key == "tooth_faults" and (np.any(a[:, 3] <= 0) or np.any(a[:, 3] > a[:, 1])
+                                              or np.any((a[:, 4] < 0) | (a[:, 4] >= 1))):
+                    raise ModelError("set_condition: tooth_faults need 0 < width <= period "
+                                     "and 0 <= stiffness_loss < 1")
+            elif a.shape != shapes[key]:
+                raise ModelError(f"set_condition: {key} shape {a.shape}, allowed {shapes[key]}")
+            if not np.all(np.isfinite(a)):
+                raise ModelError(f"set_condition: {key} must be finite")
+            if key in ("k0", "support", "shaft_kt") and np.any(a < 0):
+                raise ModelError(f"set_condition: {key} must be >= 0")
+            if key == "backlash" and np.any(a < 0):
+                raise ModelError("set_condition: backlash must be >= 0 m")
+            new[key] = a
+        self._condition.update(new)
+        self._apply_condition()
+
+    def _apply_condition(self) -> None:
+        c = self._condition
+        k = self._k
+        k["b"] = c["backlash"].copy()
+        k["ks"] = c["support"][self.active].copy()
+        k["kt"] = c["shaft_kt"].copy()
+        tf, sf = c["tooth_faults"], c["te_sinusoids"]
+        k["ex"] = (self._cph, self._sph,
+                   np.ascontiguousarray(c["stiffness_harmonics"][:, :, 0]),
+                   np.ascontiguousarray(c["stiffness_harmonics"][:, :, 1]),
+                   c["te_mean"].copy(),
+                   np.ascontiguousarray(c["te_harmonics"][:, :, 0]),
+                   np.ascontiguousarray(c["te_harmonics"][:, :, 1]),
+                   c["k0"].copy(), self.asm.phase.copy(),
+                   tf[:, 0].astype(np.int64), np.ascontiguousarray(tf[:, 1:]),
+                   sf[:, 0].astype(np.int64), np.ascontiguousarray(sf[:, 1:]))
 
     def reset(self) -> None:
         """Back to the initial state: static equilibrium at the initial torques, t = 0."""
@@ -227,8 +314,7 @@ class Simulator:
             tq.a0, tq.a1, int(round(tq.t0 / h)), int(round(tq.tr / h)),
             float(om.a0[0]), float(om.a1[0]), int(round(om.t0 / h)), int(round(om.tr / h)),
             self._P, self._rvec, self._gov, k["minv"], k["ks"], k["gi"], k["gv"],
-            k["shs"], k["shp"], k["kt"], k["cph"], k["sph"], k["ka"], k["kb"], k["em"],
-            k["tc"], k["td"], k["k0"], k["c"], k["b"], k["gapdamp"], self._qlim,
+            k["shs"], k["shp"], k["kt"], k["ex"], k["c"], k["b"], k["gapdamp"], self._qlim,
             oq, ov, orig, otq)
         n_done = done // dec
         t = (self._n_out + 1 + np.arange(n_done)) * self.output_dt_s
