@@ -234,6 +234,22 @@ class _Engine:
             self.t_s = res.t_s if self.offset == 0 else gk / run.rate_hz
 
 
+def operating_point(res):
+    """(position, velocity, effort) of ~/operating_point over OPERATING_POINT_NAMES.
+
+    Mirrors ``cfgstts_ros.ros.conversions.operating_point_arrays`` (which this pure
+    package may not import): mean input-shaft twist (NaN for the output members),
+    mean speeds over the chunk (rad/s), applied torques at the last sample (N·m).
+    The re-simulation test of a real node run fails if the two ever part.
+    """
+    sp, gs, tw = res.shaft_speed_rad_s, res.gear_speed_rad_s, res.shaft_twist_rad
+    pos = np.array([tw[:, 0].mean(), tw[:, 1].mean(), np.nan, np.nan])
+    vel = np.array([sp[:, 0].mean(), sp[:, 1].mean(), gs[:, 5].mean(), gs[:, 4].mean()])
+    eff = np.array([res.input_torque_Nm[-1, 0], res.input_torque_Nm[-1, 1],
+                    res.load_torque_Nm[-1, 0], res.load_torque_Nm[-1, 1]])
+    return pos, vel, eff
+
+
 def _table_columns(dims) -> List[str]:
     return dims[1][0].split(",") if len(dims) == 2 else []
 
@@ -348,14 +364,11 @@ def _compare(engine: _Engine, run: RecordedRun, m, d: TopicDiff, tables, mesh_to
             d.unmatched += 1
             return None
         pos, vel, eff = res.dte_m[row], res.dte_rate_m_s[row], res.contact_force_N[row]
-    else:  # operating point: the chunk's last sample (cf. ros/conversions.py)
+    else:
         if k != engine.k_end:
             d.unmatched += 1
             return None
-        pos = np.array([res.shaft_twist_rad[-1, 0], res.shaft_twist_rad[-1, 1], np.nan, np.nan])
-        vel = np.array([res.shaft_speed_rad_s[-1, 0], res.shaft_speed_rad_s[-1, 1],
-                        res.gear_speed_rad_s[-1, 5], res.gear_speed_rad_s[-1, 4]])
-        eff = np.r_[res.input_torque_Nm[-1], res.load_torque_Nm[-1]]
+        pos, vel, eff = operating_point(res)
     names = list(js.name)
     cols = [f"{f}[{n}]" for f in ("position", "velocity", "effort") for n in names]
     recorded = np.r_[js.position, js.velocity, js.effort]

@@ -2,32 +2,38 @@
 
 from __future__ import annotations
 
-import itertools
+import contextlib
 import os
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 PYTHON = str(REPO / ".venv" / "bin" / "python") if (REPO / ".venv").exists() else sys.executable
 
-# Domain ids 80..99 belong to tests/recording (other test folders use other ranges).
-_DOMAIN_IDS = itertools.count(80 + (os.getpid() % 5) * 4)
 
-
-def ros_env(domain_id: int | None = None) -> dict:
-    """Environment for a subprocess that may start rclpy: loopback only, own domain."""
+def make_env(domain_id: int) -> dict:
+    """Environment for a subprocess that may start rclpy: loopback only, ``domain_id``."""
     env = dict(os.environ)
     env.setdefault("AMENT_PREFIX_PATH", str(REPO / ".venv"))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(next_domain_id() if domain_id is None else domain_id)
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
 
-def next_domain_id() -> int:
-    value = next(_DOMAIN_IDS)
-    return 80 + (value - 80) % 20
+@contextlib.contextmanager
+def leased_env():
+    """A domain id leased for the block (tests/conftest.py's flock leases, shared by
+    every pytest run on the machine), as a subprocess environment."""
+    from conftest import lease_domain_id
+    domain, fd = lease_domain_id()
+    try:
+        yield make_env(domain)
+    finally:
+        os.close(fd)
 
 
 def setup_test_process_env() -> None:
@@ -52,3 +58,9 @@ def float64_multi_array(values, labels=("sample", "t,a,b")):
                       MultiArrayDimension(label=labels[1], size=m, stride=m)]
     msg.data = array.array("d", values.tobytes())
     return msg, serialize_message(msg)
+
+
+@pytest.fixture
+def rec_env(ros_domain):
+    """Subprocess environment on this test's leased ROS domain (tests/conftest.py)."""
+    return make_env(ros_domain)

@@ -10,7 +10,8 @@ import time
 
 import numpy as np
 import pytest
-from recording_helpers import PYTHON, REPO, float64_multi_array, ros_env, setup_test_process_env
+from recording_helpers import (PYTHON, REPO, float64_multi_array, rec_env,  # noqa: F401
+                               setup_test_process_env)
 
 setup_test_process_env()
 
@@ -47,9 +48,9 @@ while True:
 """
 
 
-def _sigkill_recording(path, min_chunks=4):
+def _sigkill_recording(path, env, min_chunks=4):
     proc = subprocess.Popen([PYTHON, "-c", WRITER_SCRIPT, str(path),
-                             str(REPO / "tests" / "recording")], env=ros_env(),
+                             str(REPO / "tests" / "recording")], env=env,
                             stdout=subprocess.PIPE, text=True)
     on_disk = 0
     deadline = time.monotonic() + 60
@@ -67,9 +68,9 @@ def _sigkill_recording(path, min_chunks=4):
 
 
 
-def test_sigkill_leaves_file_readable_up_to_last_chunk(tmp_path):
+def test_sigkill_leaves_file_readable_up_to_last_chunk(tmp_path, rec_env):
     path = tmp_path / "killed.mcap"
-    on_disk = _sigkill_recording(path)
+    on_disk = _sigkill_recording(path, rec_env)
     assert on_disk > 0
 
     # 1. The standard streaming reader, as documented in writer.py.

@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 import pytest
-from recording_helpers import PYTHON, REPO, float64_multi_array, ros_env, setup_test_process_env
+from recording_helpers import (PYTHON, REPO, float64_multi_array, rec_env,  # noqa: F401
+                               setup_test_process_env)
 
 setup_test_process_env()
 
@@ -56,9 +57,8 @@ def _expected(path, topic):
         return [(m.log_time_ns, m.data.hex()) for m in r.iter_messages(topics=[topic])]
 
 
-def _run_replay(path, args, subs, tmp_path, timeout=40.0, sigint_after=None):
+def _run_replay(path, args, subs, tmp_path, env, timeout=40.0, sigint_after=None):
     """Start the probe, then replay; return (probe result, replay process)."""
-    env = ros_env()
     out = tmp_path / f"probe_{time.monotonic_ns()}.json"
     probe = subprocess.Popen([PYTHON, PROBE, str(out), *subs, "--timeout", str(timeout),
                               "--idle", "0.7"], env=env, stdout=subprocess.PIPE, text=True)
@@ -90,9 +90,9 @@ def _check_timing(arrivals, log_times, rate, tol_ns=40_000_000):
     assert abs(np.median(gaps) - PERIOD_NS / rate) < 0.25 * PERIOD_NS / rate
 
 
-def test_replay_rate_1_counts_order_payload_timing(recording, tmp_path):
+def test_replay_rate_1_counts_order_payload_timing(recording, tmp_path, rec_env):
     subs = [f"{CF}={F64MA}={N}", f"{LSC}={F64MA}={N}", f"{SPEED}={F64}=3", f"{CLOCK}={CLK}={N}"]
-    got, replay = _run_replay(recording, ["-q"], subs, tmp_path)
+    got, replay = _run_replay(recording, ["-q"], subs, tmp_path, rec_env)
     assert replay.returncode == 0, replay.stderr_text
     for topic in (CF, LSC, SPEED, CLOCK):
         expected = _expected(recording, topic)
@@ -100,12 +100,12 @@ def test_replay_rate_1_counts_order_payload_timing(recording, tmp_path):
     _check_timing([a for a, _ in got[CF]], [t for t, _ in _expected(recording, CF)], 1.0)
 
 
-def test_replay_rate_2_topics_remap_clock(recording, tmp_path):
+def test_replay_rate_2_topics_remap_clock(recording, tmp_path, rec_env):
     args = ["-q", "--rate", "2", "--topics", CF, SPEED, "--remap", f"{CF}:=/replayed/cf",
             "--clock", "50"]
     subs = [f"/replayed/cf={F64MA}={N}", f"{SPEED}={F64}=3", f"{LSC}={F64MA}",
             f"{CF}={F64MA}", f"{CLOCK}={CLK}"]
-    got, replay = _run_replay(recording, args, subs, tmp_path)
+    got, replay = _run_replay(recording, args, subs, tmp_path, rec_env)
     assert replay.returncode == 0, replay.stderr_text
     expected = _expected(recording, CF)
     assert [h for _, h in got["/replayed/cf"]] == [h for _, h in expected]
@@ -124,10 +124,11 @@ def test_replay_rate_2_topics_remap_clock(recording, tmp_path):
     assert abs(len(ns) - (span_s * 50 + 1)) <= 2
 
 
-def test_replay_loop_exclude_and_sigint_exit_0(recording, tmp_path):
+def test_replay_loop_exclude_and_sigint_exit_0(recording, tmp_path, rec_env):
     subs = [f"{CF}={F64MA}={N + 5}", f"{LSC}={F64MA}", f"{SPEED}={F64}", f"{CLOCK}={CLK}"]
     got, replay = _run_replay(recording, ["--loop", "--exclude-topics", LSC, "--rate", "4"],
-                              subs, tmp_path, timeout=20.0, sigint_after=4.0)
+                              subs, tmp_path, rec_env, timeout=20.0,
+                              sigint_after=4.0)
     assert replay.returncode == 0, replay.stderr_text
     assert got[LSC] == []
     assert len(got[CF]) > N  # looped at least once past the end
@@ -136,10 +137,10 @@ def test_replay_loop_exclude_and_sigint_exit_0(recording, tmp_path):
     assert "msgs" in replay.stderr_text  # progress bar drawn on stderr
 
 
-def test_replay_rejects_bad_files_and_options(recording, tmp_path):
+def test_replay_rejects_bad_files_and_options(recording, tmp_path, rec_env):
     bad = tmp_path / "bad.mcap"
     bad.write_text("not a recording")
-    env = ros_env()
+    env = rec_env
     out = subprocess.run([PYTHON, "-m", "cfgstts_ros.ros.replay", str(bad)], env=env,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "not an MCAP file" in out.stderr
@@ -166,7 +167,7 @@ def test_playback_plan_is_pure(recording):
 
 @pytest.mark.skipif(not (REPO / "cfgstts_ros" / "ros" / "gearbox.py").exists(),
                     reason="the gearbox node is not in the tree yet")
-def test_replay_of_a_real_node_recording(tmp_path):
+def test_replay_of_a_real_node_recording(tmp_path, rec_env):
     """The node records 1 s of sim time as fast as it can; replay at rate 1 follows
     sim time (log time = epoch + sim time) and delivers the recorded bytes."""
     folder = tmp_path / "node"
@@ -175,7 +176,7 @@ def test_replay_of_a_real_node_recording(tmp_path):
         [PYTHON, "-m", "cfgstts_ros.ros.gearbox", "--ros-args", "-p", "rerun:=off",
          "-p", f"recording_dir:={folder}", "-p", "duration_s:=1.0",
          "-p", "real_time_factor:=0.0", "-p", "status_period_s:=0.0"],
-        env=ros_env(), capture_output=True, text=True, timeout=120)
+        env=rec_env, capture_output=True, text=True, timeout=120)
     assert node.returncode == 0, node.stderr
     (path,) = folder.glob("*.mcap")
     with RecordingReader(path) as r:
@@ -184,7 +185,7 @@ def test_replay_of_a_real_node_recording(tmp_path):
               "sensor_msgs/msg/JointState", "/gearbox/mesh_state": "sensor_msgs/msg/JointState",
               CLOCK: CLK}
     subs = [f"{t}={ty}={counts[t]}" for t, ty in topics.items()]
-    got, replay = _run_replay(path, ["-q", "--topics", *topics], subs, tmp_path)
+    got, replay = _run_replay(path, ["-q", "--topics", *topics], subs, tmp_path, rec_env)
     assert replay.returncode == 0, replay.stderr_text
     for topic in topics:
         assert [h for _, h in got[topic]] == [h for _, h in _expected(path, topic)], topic

@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 import pytest
-from recording_helpers import PYTHON, REPO, ros_env, setup_test_process_env
+from recording_helpers import (PYTHON, REPO, leased_env, rec_env,  # noqa: F401
+                               setup_test_process_env)
 
 setup_test_process_env()
 
@@ -77,17 +78,19 @@ def _only_mcap(folder):
 def commanded_recording(tmp_path_factory):
     """A real node run at real time with accepted and rejected commands mid-run."""
     folder = str(tmp_path_factory.mktemp("resim_node"))
-    env = ros_env()
-    node = subprocess.Popen(_node_cmd(folder, "duration_s:=3.0", "real_time_factor:=1.0"),
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        sender = subprocess.run([PYTHON, "-c", SENDER], env=env, capture_output=True, text=True,
-                                timeout=60)
-        assert sender.returncode == 0, sender.stderr
-        out, _ = node.communicate(timeout=60)
-    finally:
-        if node.poll() is None:
-            node.kill()
+    with leased_env() as env:
+        node = subprocess.Popen(_node_cmd(folder, "duration_s:=3.0", "real_time_factor:=1.0"),
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True)
+        try:
+            sender = subprocess.run([PYTHON, "-c", SENDER], env=env, capture_output=True,
+                                    text=True, timeout=60)
+            assert sender.returncode == 0, sender.stderr
+            out, _ = node.communicate(timeout=60)
+        finally:
+            if node.poll() is None:
+                node.kill()
+                node.wait(timeout=10)
     assert node.returncode == 0, out
     return _only_mcap(folder)
 
@@ -151,9 +154,9 @@ def test_dropped_command_is_detected_as_changed_inputs(commanded_recording, tmp_
     assert any("command verdicts differ" in c for c in report.causes()), report.text()
 
 
-def test_sigkilled_node_recording_reads_back_and_resimulates(tmp_path):
+def test_sigkilled_node_recording_reads_back_and_resimulates(tmp_path, rec_env):
     folder = str(tmp_path)
-    node = subprocess.Popen(_node_cmd(folder, "real_time_factor:=1.0"), env=ros_env(),
+    node = subprocess.Popen(_node_cmd(folder, "real_time_factor:=1.0"), env=rec_env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60

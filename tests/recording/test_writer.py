@@ -10,7 +10,8 @@ import time
 
 import numpy as np
 import pytest
-from recording_helpers import PYTHON, REPO, float64_multi_array, ros_env, setup_test_process_env
+from recording_helpers import (PYTHON, REPO, float64_multi_array, rec_env,  # noqa: F401
+                               setup_test_process_env)
 
 setup_test_process_env()
 
@@ -150,7 +151,7 @@ def test_disk_full_is_reported_not_raised(tmp_path):
         McapRecorder("/dev/full")  # the header cannot be written: fails at once
 
 
-def test_file_size_limit_mid_run_keeps_running(tmp_path):
+def test_file_size_limit_mid_run_keeps_running(tmp_path, rec_env):
     """The disk fills up after some chunks: writes keep returning, stats name the error."""
     script = r"""
 import json, os, resource, signal, sys, time
@@ -174,7 +175,7 @@ stats["worst_write_s"] = worst
 print(json.dumps(stats))
 """
     out = subprocess.run([PYTHON, "-c", script, str(tmp_path / "f.mcap"),
-                          str(REPO / "tests" / "recording")], env=ros_env(), timeout=60,
+                          str(REPO / "tests" / "recording")], env=rec_env, timeout=60,
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     stats = json.loads(out.stdout.strip().splitlines()[-1])
