@@ -110,8 +110,8 @@ class RerunMirror:
         self._params = params
         self._f_ref = reference_force_N(params, self.geometry)
         self._window = WindowMean(int(round(1e9 / schematic_rate_hz)), 30)
-        self._thin = ({g: GridPick(int(round(1e9 / series_rate_hz))) for g in GROUPS}
-                      if series_rate_hz else None)
+        self._thin_ns = int(round(1e9 / series_rate_hz)) if series_rate_hz else None
+        self._thin: dict = {}   # (group, fields) -> GridPick: one time base each
         self._blueprint = make_blueprint(plot_window_s)
         self._stats = {"chunks_logged": 0, "chunks_dropped": 0, "samples_logged": 0,
                        "send_columns": 0, "batches": 0, "worker_s": 0.0}
@@ -328,8 +328,9 @@ class RerunMirror:
                            else (f != 0.0).astype(np.float64))
                 self._send_schematic(*self._window.push(t_ns, np.hstack([f, np.abs(f), contact])))
             self._stats["samples_logged"] += len(t_ns)
-        if self._thin is not None:
-            keep = self._thin[group].select(t_ns)
+        if self._thin_ns is not None:
+            pick = self._thin.setdefault((group, tuple(data)), GridPick(self._thin_ns))
+            keep = pick.select(t_ns)
             t_ns = t_ns[keep]
             data = {k: np.asarray(v)[keep] for k, v in data.items()}
             if len(t_ns) == 0:

@@ -1,0 +1,216 @@
+"""mcap2rerun: the Rerun mirror of a gearbox recording, offline.
+
+``ros2 run cfgstts_ros mcap2rerun FILE.mcap [-o FILE.rrd]`` or
+``python -m cfgstts_ros.viz.mcap2rerun FILE.mcap``. Reads a ros2-profile MCAP written
+by the gearbox node with ``mcap``'s reader and ``mcap_ros2``'s decoder (pure Python,
+no rclpy) and writes the same entities as the live mirror (:mod:`.layout`):
+
+* ``*/contact_force``, ``*/dte`` (Float64MultiArray tables: column 0 = sim time, s;
+  dim[1].label names the columns) -> ``meshes/<mesh>/force`` and ``/dte``;
+* ``*/lsc`` -> ``lsc/<name>``;
+* ``*/operating_point`` (JointState, stamp = sim time; position = twist, velocity =
+  speed, effort = torque) -> ``shafts/<left|right>/...`` and
+  ``operating_point/<upper_face_gear|tail>/...``: one sample per chunk, as recorded
+  (the live mirror logs every sample of these instead).
+
+Contact state is not published, so the offline mirror has none; the schematic then
+treats a mesh as in contact when its force is non-zero. The file is read in file
+order (one pass, any size); a file cut short (SIGKILL) converts up to its last
+complete record, with a warning. The model configuration in the recording's
+metadata sets the schematic's geometry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader
+from mcap_ros2.decoder import DecoderFactory
+
+from .layout import LSC_NAMES, MESH_NAMES, ns_from_seconds
+from .mirror import RerunMirror
+
+TABLES = {"contact_force": ("meshes", "force", MESH_NAMES),
+          "dte": ("meshes", "dte", MESH_NAMES),
+          "lsc": ("lsc", "lsc", LSC_NAMES)}
+OP_NAMES = ("left_input", "right_input", "upper_face_gear", "tail")
+MAGIC = b"\x89MCAP0\r\n"
+
+
+class ConversionError(Exception):
+    """The input cannot be converted; the message names the file and the reason."""
+
+
+def _topic_key(topic: str) -> str | None:
+    leaf = topic.rsplit("/", 1)[-1]
+    return leaf if leaf in TABLES or leaf == "operating_point" else None
+
+
+def table_columns(msg, topic: str, names: tuple) -> tuple:
+    """A decoded table message -> (t_ns (n,) int64, values (n, len(names))), by label."""
+    dims = msg.layout.dim
+    if len(dims) != 2:
+        raise ConversionError(f"{topic}: expected a 2-D table layout, got {len(dims)} dims")
+    n, m = int(dims[0].size), int(dims[1].size)
+    labels = [s.strip() for s in dims[1].label.split(",")]
+    if len(labels) != m:
+        raise ConversionError(f"{topic}: dim[1] has size {m} but its label names "
+                              f"{len(labels)} columns")
+    missing = [c for c in names if c not in labels[1:]]
+    if missing:
+        raise ConversionError(f"{topic}: columns {missing} missing from the layout label "
+                              f"{dims[1].label!r}")
+    data = np.asarray(msg.data, dtype=np.float64)[msg.layout.data_offset:]
+    table = data[: n * m].reshape(n, m)
+    cols = [labels.index(c) for c in names]
+    return ns_from_seconds(table[:, 0]), table[:, cols]
+
+
+def _model_params(path: Path):
+    """ModelParams from the recording's ``cfgstts_ros`` metadata, or None."""
+    try:
+        with open(path, "rb") as f:
+            for md in NonSeekingReader(f).iter_metadata():
+                cfg = md.metadata.get("model_config")
+                if cfg:
+                    from cfgstts_ros.model import params_from_dict
+                    return params_from_dict(json.loads(cfg))
+    except Exception:  # no or unreadable metadata: the schematic uses the paper's geometry
+        return None
+    return None
+
+
+def _check_header(path: Path) -> None:
+    with open(path, "rb") as f:
+        magic = f.read(8)
+    if magic != MAGIC:
+        raise ConversionError(f"{path}: not an MCAP file (first bytes {magic!r})")
+    try:
+        with open(path, "rb") as f:
+            header = NonSeekingReader(f).get_header()
+    except Exception as exc:
+        raise ConversionError(f"{path}: cut inside its MCAP header ({exc})") from None
+    if header.profile != "ros2":
+        raise ConversionError(f"{path}: MCAP profile {header.profile!r}, expected 'ros2'")
+
+
+def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, *,
+            series_rate_hz: float | None = None, schematic_rate_hz: float = 10.0,
+            log=print) -> dict:
+    """Write the Rerun mirror of one recording; return a summary dict.
+
+    :param rrd_path: output (default: the input with suffix .rrd).
+    :returns: ``{"rrd": path, "messages": {topic: count}, "t_ns": [first, last],
+        "complete": bool, "warning": str}``.
+    :raises ConversionError: not MCAP, not ros2 profile, no gearbox topics, bad layout.
+    """
+    src = Path(mcap_path)
+    if not src.is_file():
+        raise ConversionError(f"{src}: no such file")
+    _check_header(src)
+    dst = Path(rrd_path) if rrd_path else src.with_suffix(".rrd")
+    params = _model_params(src)
+    counts: dict = {}
+    t_first, t_last = None, None
+    warning = ""
+    mirror = RerunMirror("save", rrd_path=dst, params=params, lossless=True,
+                         series_rate_hz=series_rate_hz, schematic_rate_hz=schematic_rate_hz,
+                         recording_id=f"mcap2rerun:{src.name}", plot_window_s=0.05)
+    try:
+        with open(src, "rb") as f:
+            reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+            it = reader.iter_decoded_messages(log_time_order=False)
+            while True:
+                try:
+                    _schema, channel, _message, msg = next(it)
+                except StopIteration:
+                    break
+                except (McapError, EOFError, ValueError, OSError) as exc:
+                    warning = (f"{src}: file ends early or is damaged ({type(exc).__name__}: "
+                               f"{exc}); converted up to the last complete record")
+                    break
+                key = _topic_key(channel.topic)
+                if key is None:
+                    continue
+                if key == "operating_point":
+                    t_ns = _log_operating_point(mirror, msg, channel.topic)
+                else:
+                    group, field, names = TABLES[key]
+                    t_ns, values = table_columns(msg, channel.topic, names)
+                    if len(t_ns) == 0:
+                        continue
+                    mirror.log_group(group, t_ns, **{field: values})
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                t_first = int(t_ns[0]) if t_first is None else min(t_first, int(t_ns[0]))
+                t_last = int(t_ns[-1]) if t_last is None else max(t_last, int(t_ns[-1]))
+    finally:
+        mirror.close(timeout_s=600.0)
+    if not counts:
+        dst.unlink(missing_ok=True)
+        raise ConversionError(f"{src}: no gearbox topics (*/contact_force, */dte, */lsc, "
+                              f"*/operating_point) in this recording")
+    if mirror.disabled_reason:
+        raise ConversionError(f"{dst}: writing failed: {mirror.disabled_reason}")
+    if warning:
+        log(f"mcap2rerun: warning: {warning}")
+    return {"rrd": str(dst), "messages": counts, "t_ns": [t_first, t_last],
+            "complete": not warning, "warning": warning}
+
+
+def _log_operating_point(mirror: RerunMirror, msg, topic: str) -> np.ndarray:
+    """One JointState (stamp = sim time) -> shaft and output samples; returns t_ns (1,)."""
+    t_ns = np.array([int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)],
+                    dtype=np.int64)
+    names = list(msg.name)
+    missing = [n for n in OP_NAMES if n not in names]
+    if missing:
+        raise ConversionError(f"{topic}: joints {missing} missing (names {names})")
+    idx = [names.index(n) for n in OP_NAMES]
+
+    def pick(values, which):
+        v = np.asarray(values, dtype=np.float64)
+        return v[[idx[i] for i in which]][None, :] if len(v) == len(names) else None
+
+    mirror.log_group("shafts", t_ns, **{k: a for k, a in (
+        ("speed", pick(msg.velocity, (0, 1))), ("torque", pick(msg.effort, (0, 1))),
+        ("twist", pick(msg.position, (0, 1)))) if a is not None})
+    mirror.log_group("outputs", t_ns, **{k: a for k, a in (
+        ("speed", pick(msg.velocity, (2, 3))), ("torque", pick(msg.effort, (2, 3))))
+        if a is not None})
+    return t_ns
+
+
+def main(argv=None) -> int:
+    """Command line: ``mcap2rerun FILE.mcap [-o FILE.rrd] [--series-rate HZ]``."""
+    ap = argparse.ArgumentParser(prog="mcap2rerun", description=(
+        "Convert a cfgstts_ros gearbox recording (ROS 2 MCAP) into a Rerun .rrd file "
+        "with the live mirror's entities, schematic and blueprint."))
+    ap.add_argument("mcap", help="input recording (.mcap)")
+    ap.add_argument("-o", "--output", help="output .rrd (default: beside the input)")
+    ap.add_argument("--series-rate", type=float, default=None, metavar="HZ",
+                    help="thin the plotted series to HZ of sim time (default: all samples)")
+    ap.add_argument("--schematic-rate", type=float, default=10.0, metavar="HZ",
+                    help="3D schematic update rate, Hz of sim time (default 10)")
+    args = ap.parse_args(argv)
+    try:
+        out = convert(args.mcap, args.output, series_rate_hz=args.series_rate,
+                      schematic_rate_hz=args.schematic_rate,
+                      log=lambda s: print(s, file=sys.stderr))
+    except (ConversionError, ValueError) as exc:
+        print(f"mcap2rerun: error: {exc}", file=sys.stderr)
+        return 2
+    t0, t1 = out["t_ns"]
+    n = sum(out["messages"].values())
+    print(f"mcap2rerun: {out['rrd']}: {n} messages from {len(out['messages'])} topics, "
+          f"sim time {t0 / 1e9:.6f}..{t1 / 1e9:.6f} s"
+          + ("" if out["complete"] else " (input cut short)"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,219 @@
+"""RerunMirror in save mode: a real simulation, written to .rrd, read back with rerun's
+own reader (rerun.chunk.RrdReader via cfgstts_ros.viz.read_rrd)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from cfgstts_ros.model import LSC_NAMES, MESH_NAMES
+from cfgstts_ros.viz import RerunMirror, read_rrd
+from cfgstts_ros.viz.blueprint import VIEW_NAMES
+from cfgstts_ros.viz.layout import (GearboxGeometry, load_colors, lsc_path, mesh_path,
+                                    output_path, reference_force_N, series_label, shaft_path)
+from viz_helpers import ListLogger, concat, expected_ns
+
+
+def _expected_series(chunks) -> dict:
+    """Entity path -> values (n,) the mirror must hold, straight from the ChunkResults."""
+    out = {}
+    force, dte = concat(chunks, "contact_force_N"), concat(chunks, "dte_m")
+    state, lsc = concat(chunks, "contact_state"), concat(chunks, "lsc")
+    for i, m in enumerate(MESH_NAMES):
+        out[mesh_path(m, "force")] = force[:, i]
+        out[mesh_path(m, "dte")] = dte[:, i]
+        out[mesh_path(m, "contact_state")] = state[:, i].astype(np.float64)
+    for i, name in enumerate(LSC_NAMES):
+        out[lsc_path(name)] = lsc[:, i]
+    for i, side in enumerate(("left", "right")):
+        out[shaft_path(side, "speed")] = concat(chunks, "shaft_speed_rad_s")[:, i]
+        out[shaft_path(side, "torque")] = concat(chunks, "input_torque_Nm")[:, i]
+        out[shaft_path(side, "twist")] = concat(chunks, "shaft_twist_rad")[:, i]
+    gear_speed = concat(chunks, "gear_speed_rad_s")
+    out[output_path("upper_face_gear", "speed")] = gear_speed[:, 5]
+    out[output_path("tail", "speed")] = gear_speed[:, 4]
+    out[output_path("upper_face_gear", "torque")] = concat(chunks, "load_torque_Nm")[:, 0]
+    out[output_path("tail", "torque")] = concat(chunks, "load_torque_Nm")[:, 1]
+    return out
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory, sim_chunks, model_params):
+    """One save-mode mirror of the reference run, one send per entity per chunk."""
+    path = tmp_path_factory.mktemp("rrd") / "sub" / "gearbox.rrd"
+    mirror = RerunMirror(mode="save", rrd_path=path, params=model_params, batch_wall_s=0.0,
+                         recording_id="test-save")
+    for res in sim_chunks:
+        mirror.log_chunk(res)
+    mirror.close()
+    return mirror, read_rrd(path)
+
+
+def test_every_series_holds_the_chunk_values_and_sim_times_exactly(saved, sim_chunks):
+    mirror, rrd = saved
+    assert mirror.disabled_reason == ""
+    t_want = expected_ns(sim_chunks)
+    assert np.all(np.diff(t_want) > 0) and t_want[0] > 0
+    expected = _expected_series(sim_chunks)
+    assert len(expected) == 30 + 4 + 6 + 4
+    for path, want in expected.items():
+        t, got = rrd.scalars(path)
+        np.testing.assert_array_equal(t, t_want, err_msg=path)
+        np.testing.assert_array_equal(got, want, err_msg=path)   # NaN LSCs compare equal
+    # the model's force is not trivially constant, so this comparison has teeth
+    assert np.ptp(expected[mesh_path("left_input_upper", "force")]) > 1e3
+    assert rrd.recording_id == "test-save"
+
+
+def test_one_send_columns_per_entity_per_chunk(saved, sim_chunks):
+    mirror, rrd = saved
+    n = len(sim_chunks)
+    for path in _expected_series(sim_chunks):
+        assert rrd.chunks_per_entity["/" + path] == n, path
+    st = mirror.stats()
+    assert st["chunks_logged"] == n and st["chunks_dropped"] == 0
+    assert st["samples_logged"] == len(expected_ns(sim_chunks))
+
+
+def test_static_styles_name_every_series_with_its_unit(saved, sim_chunks):
+    _, rrd = saved
+    for path in _expected_series(sim_chunks):
+        comps = rrd.static["/" + path]
+        names = comps.get("SeriesLines:names") or comps.get("SeriesPoints:names")
+        assert names == [[series_label(path)]], path
+    about = rrd.static["/about"]["TextDocument:text"][0][0]
+    assert "sim_time" in about and "N·m" in about
+
+
+def test_schematic_geometry_and_mesh_loads(saved, sim_chunks, model_params):
+    _, rrd = saved
+    geo = GearboxGeometry.from_params(model_params)
+    pos = np.array(rrd.static["/schematic/meshes"]["Points3D:positions"][0])
+    np.testing.assert_allclose(pos, geo.mesh_points(), rtol=1e-6)
+    assert set(rrd.static) >= {"/schematic/face_gears/upper", "/schematic/face_gears/lower"} | \
+        {f"/schematic/pinions/{g}" for g in ("left_input", "right_input", "left_idler",
+                                            "right_idler", "tail")}
+    # Independent window means: windows (k*100 ms, (k+1)*100 ms] of the concatenated run.
+    t = expected_ns(sim_chunks)
+    f = concat(sim_chunks, "contact_force_N")
+    state = concat(sim_chunks, "contact_state")
+    bins = (t - 1) // 100_000_000
+    f_ref = reference_force_N(model_params, geo)
+    want_t, want_r, want_c, want_v = [], [], [], []
+    for b in np.unique(bins):
+        sel = bins == b
+        frac = np.abs(f[sel]).mean(axis=0) / f_ref
+        want_t.append(t[sel][-1])
+        want_r.append(0.004 + 0.012 * np.clip(frac, 0, 1.5))
+        want_c.append(load_colors(frac, np.abs(state[sel]).mean(axis=0) > 0))
+        want_v.append(f[sel].mean(axis=0) * 0.12 / f_ref)
+    radii = rrd.component("schematic/meshes", "Points3D:radii")
+    np.testing.assert_array_equal(radii.t_ns, want_t)
+    assert len(want_t) >= 2
+    np.testing.assert_allclose(radii.rows(), np.array(want_r), rtol=1e-6)
+    colors = rrd.component("schematic/meshes", "Points3D:colors").rows()
+    packed = [(c[:, 0].astype(np.uint32) << 24) | (c[:, 1].astype(np.uint32) << 16) |
+              (c[:, 2].astype(np.uint32) << 8) | c[:, 3] for c in want_c]
+    np.testing.assert_array_equal(colors, np.array(packed))
+    vec = rrd.component("schematic/loads", "Arrows3D:vectors").rows()   # (m, 10, 3)
+    np.testing.assert_allclose(vec[:, :5, 2], np.array(want_v)[:, :5], rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(vec[:, 5:, 2], -np.array(want_v)[:, 5:], rtol=1e-5, atol=1e-9)
+    np.testing.assert_array_equal(vec[:, :, :2], 0.0)
+
+
+def test_blueprint_is_in_the_recording(saved):
+    _, rrd = saved
+    by_name = {v["name"][0]: v for v in rrd.views}
+    assert set(by_name) == set(VIEW_NAMES)
+    assert rrd.blueprint_timeline == ["sim_time"]
+    assert by_name["Gearbox schematic"]["class"] == ["3D"]
+    for name in ("Contact force [N]", "DTE [m]", "Load sharing (LSC)", "Speed [rad/s]"):
+        assert by_name[name]["class"] == ["TimeSeries"]
+    # every view shows entities that exist in the recording
+    force = by_name["Contact force [N]"]["contents"]
+    assert force == [f"+ /{mesh_path(m, 'force')}" for m in MESH_NAMES]
+    for v in rrd.views:
+        for q in v["contents"]:
+            if q.startswith("+ /"):
+                assert q[2:] in rrd.temporal, q
+
+
+def test_batched_sends_and_thinned_series_are_exact(tmp_path, sim_chunks):
+    path = tmp_path / "thin.rrd"
+    mirror = RerunMirror(mode="save", rrd_path=path, series_rate_hz=5000.0, batch_wall_s=10.0)
+    for res in sim_chunks:
+        mirror.log_chunk(res)
+    mirror.close()
+    rrd = read_rrd(path)
+    t = expected_ns(sim_chunks)
+    bins = (t - 1) // 200_000
+    keep = np.r_[True, bins[1:] != bins[:-1]]
+    assert keep.sum() == pytest.approx(len(t) / 4, abs=1)
+    want = _expected_series(sim_chunks)
+    for path_ in (mesh_path("tail_lower", "dte"), lsc_path("idlers"), shaft_path("right", "twist")):
+        tt, got = rrd.scalars(path_)
+        np.testing.assert_array_equal(tt, t[keep])
+        np.testing.assert_array_equal(got, want[path_][keep])
+        assert rrd.chunks_per_entity["/" + path_] == 1   # all chunks coalesced in one send
+
+
+def test_two_mirrors_coexist_without_the_global_recording(tmp_path, sim_chunks):
+    a = RerunMirror(mode="save", rrd_path=tmp_path / "a.rrd", recording_id="mirror-a")
+    b = RerunMirror(mode="save", rrd_path=tmp_path / "b.rrd", recording_id="mirror-b")
+    for res in sim_chunks[:3]:
+        a.log_chunk(res)
+        b.log_chunk(res)
+    b.log_chunk(sim_chunks[3])
+    a.close()
+    b.close()
+    assert rr.get_global_data_recording() is None
+    ra, rb = read_rrd(tmp_path / "a.rrd"), read_rrd(tmp_path / "b.rrd")
+    assert (ra.recording_id, rb.recording_id) == ("mirror-a", "mirror-b")
+    path = mesh_path("left_input_upper", "force")
+    np.testing.assert_array_equal(ra.scalars(path)[0], expected_ns(sim_chunks[:3]))
+    np.testing.assert_array_equal(rb.scalars(path)[0], expected_ns(sim_chunks[:4]))
+
+
+def test_off_mode_does_nothing(tmp_path, sim_chunks):
+    m = RerunMirror(mode="off", rrd_path=tmp_path / "x.rrd")
+    m.log_chunk(sim_chunks[0])
+    m.close()
+    m.close()
+    assert not m.enabled and not (tmp_path / "x.rrd").exists()
+    assert m.stats()["chunks_logged"] == 0
+
+
+def test_unwritable_file_disables_with_a_message_and_never_raises(tmp_path, sim_chunks):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    log = ListLogger()
+    m = RerunMirror(mode="save", rrd_path=blocker / "x.rrd", logger=log)
+    m.log_chunk(sim_chunks[0])
+    m.close()
+    assert not m.enabled
+    assert str(blocker / "x.rrd") in m.disabled_reason
+    assert "simulation continues" in log.text()
+
+
+def test_close_is_idempotent_and_later_chunks_are_ignored(tmp_path, sim_chunks):
+    path = tmp_path / "c.rrd"
+    m = RerunMirror(mode="save", rrd_path=path)
+    m.log_chunk(sim_chunks[0])
+    m.close()
+    size = path.stat().st_size
+    m.log_chunk(sim_chunks[1])
+    m.close()
+    assert path.stat().st_size == size
+    t, _ = read_rrd(path).scalars(lsc_path("input_gears"))
+    np.testing.assert_array_equal(t, expected_ns(sim_chunks[:1]))
+
+
+@pytest.mark.parametrize("kwargs, match", [({"mode": "live"}, "mode="),
+                                           ({"mode": "save"}, "rrd_path"),
+                                           ({"mode": "connect", "url": "rerun+http://10.0.0.1:9876/proxy"},
+                                            "not loopback"),
+                                           ({"mode": "off", "schematic_rate_hz": 0}, "schematic_rate_hz")])
+def test_bad_arguments_are_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RerunMirror(**kwargs)
