@@ -358,7 +358,14 @@ def main(args=None) -> int:
         executor.add_node(node)
         node.start()
         while rclpy.ok() and not node.finished.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except ExternalShutdownException:
+                break
+            except Exception:
+                if not rclpy.ok():   # SIGINT/SIGTERM shut the context down mid-call
+                    break
+                raise
         code = node.exit_code
     except StartupError as exc:
         print(f"[gearbox] cannot start: {exc}", file=sys.stderr, flush=True)
