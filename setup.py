@@ -35,6 +35,7 @@ setup(
             "gearbox = cfgstts_ros.ros.gearbox:main",
             "replay = cfgstts_ros.ros.replay:main",
             "resimulate = cfgstts_ros.recording.resimulate:main",
+            "mcap2rerun = cfgstts_ros.viz.mcap2rerun:main",
         ],
     },
 )

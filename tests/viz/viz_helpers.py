@@ -12,9 +12,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 PYTHON = str(REPO / ".venv" / "bin" / "python") if (REPO / ".venv").exists() else sys.executable
 
-# Before anything can import rclpy: loopback discovery, our own domain (60..79 = viz).
+# tests/conftest.py leases this process's ROS domain before anything imports rclpy;
+# stay loopback-only even if these helpers are imported some other way.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 20))
 os.environ.setdefault("AMENT_PREFIX_PATH", str(REPO / ".venv"))
 
 # Chunk lengths of the reference run, s: uneven on purpose (batching, window edges).
