@@ -1,0 +1,182 @@
+#!/usr/bin/env python3
+"""Benchmark of recording (MCAP) and the Rerun mirror, and of replay.
+
+Runs the real gearbox node as fast as it can (real_time_factor:=0) for a fixed sim
+duration at the default rates, three ways in this one run, interleaved and repeated:
+both off (the baseline), MCAP only, MCAP + Rerun (.rrd). The loop's wall time comes
+from the node's own log stamps (start of the loop to "duration reached"), so process
+start-up is excluded. Then it replays the MCAP as fast as possible in this process,
+with reading the same file (no publishing) as the same-run baseline.
+
+Prints a table and, as its last line, one JSON object (also written to
+bench/results/recording.json):
+  spare_rtf_cost_fraction   1 - RTF(MCAP+Rerun) / RTF(both off): share of the spare
+                            real-time factor that recording and Rerun cost
+  mcap_rtf_cost_fraction    the same for MCAP alone
+  rtf_off, rtf_mcap, rtf_both   achieved RTFs as fast as possible (= spare capacity)
+  bytes_per_sim_s, mb_per_sim_minute   MCAP size at the default rates
+  rrd_mb_per_sim_minute     .rrd size at the default rates
+  replay_msgs_per_s         replay throughput (publish, no subscriber), messages/s
+  replay_vs_read_ratio      replay throughput / plain read throughput of the file
+  replay_x_realtime         replay throughput / the recording's messages per sim second
+  recording_complete        the MCAP+Rerun run's file is finalized and holds every
+                            chunk (one contact_force table per 20 ms of sim time)
+
+Usage: python bench/bench_recording.py [--sim-s 6] [--repeats 2]
+Environment: ROS traffic stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+on a leased ROS_DOMAIN_ID.
+"""
+from __future__ import annotations
+
+import argparse
+import fcntl
+import glob
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+_STAMP = re.compile(r"\[(\d+\.\d+)\]")
+MODES = {"off": ("false", "off"), "mcap": ("true", "off"), "both": ("true", "save")}
+
+
+def lease_domain() -> tuple[int, int]:
+    """A ROS domain id nobody else on the machine holds (same leases as the tests)."""
+    lock_dir = Path(tempfile.gettempdir()) / "cfgstts_ros_domain_leases"
+    lock_dir.mkdir(exist_ok=True)
+    for d in [d for d in range(1, 101) if d not in (42, 77)][::-1]:
+        fd = os.open(lock_dir / f"{d}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return d, fd
+        except BlockingIOError:
+            os.close(fd)
+    raise RuntimeError("no free ROS domain id")
+
+
+def run_node(mode: str, sim_s: float, folder: str, env: dict) -> dict:
+    record, rerun = MODES[mode]
+    cmd = [sys.executable, "-m", "cfgstts_ros.ros.gearbox", "--ros-args",
+           "-p", f"duration_s:={sim_s}", "-p", "real_time_factor:=0.0",
+           "-p", f"record:={record}", "-p", f"rerun:={rerun}",
+           "-p", f"recording_dir:={folder}", "-p", "status_period_s:=0.0"]
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    total = time.perf_counter() - t0
+    log = out.stdout + out.stderr
+    if out.returncode != 0:
+        raise RuntimeError(f"node ({mode}) exited {out.returncode}:\n{log[-3000:]}")
+    start = end = closed = None
+    for line in log.splitlines():
+        m = _STAMP.search(line)
+        if not m:
+            continue
+        if " model " in line and start is None:
+            start = float(m.group(1))
+        elif "duration reached" in line:
+            end = float(m.group(1))
+        elif "recording closed" in line:
+            closed = float(m.group(1))
+    if start is None or end is None:
+        raise RuntimeError(f"could not find loop start/end in the node log ({mode}):\n{log[-2000:]}")
+    res = {"mode": mode, "loop_s": end - start, "rtf": sim_s / (end - start),
+           "close_s": (closed - end) if closed else 0.0, "process_s": total}
+    mcaps = sorted(glob.glob(os.path.join(folder, "*.mcap")))
+    rrds = sorted(glob.glob(os.path.join(folder, "*.rrd")))
+    res["mcap"] = mcaps[-1] if mcaps else None
+    res["mcap_bytes"] = os.path.getsize(mcaps[-1]) if mcaps else 0
+    res["rrd_bytes"] = os.path.getsize(rrds[-1]) if rrds else 0
+    return res
+
+
+def replay_throughput(path: str) -> dict:
+    """Publish every message as fast as possible; the baseline reads without publishing."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from cfgstts_ros.recording import RecordingReader
+    from cfgstts_ros.recording.playback import PlaybackOptions
+    from cfgstts_ros.ros.replay import ReplayNode
+
+    with RecordingReader(path) as reader:
+        t0 = time.perf_counter()
+        n_read = sum(1 for _ in reader.iter_messages())
+        read_s = time.perf_counter() - t0
+        sim_s = (reader.end_ns - reader.start_ns) / 1e9
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            node = ReplayNode(reader, PlaybackOptions(rate=1e9))
+            t0 = time.perf_counter()
+            sent = node.play()
+            play_s = time.perf_counter() - t0
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+    return {"messages": sent, "read_msgs_per_s": n_read / read_s,
+            "replay_msgs_per_s": sent / play_s, "msgs_per_sim_s": sent / max(sim_s, 1e-9)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sim-s", type=float, default=6.0, help="sim seconds per node run")
+    ap.add_argument("--repeats", type=int, default=2, help="runs per mode (best is kept)")
+    a = ap.parse_args()
+    domain, fd = lease_domain()
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain))
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    runs: dict[str, list] = {m: [] for m in MODES}
+    with tempfile.TemporaryDirectory(prefix="bench_recording_") as tmp:
+        run_node("off", 0.2, os.path.join(tmp, "warm"), env)  # numba cache, page cache
+        for r in range(a.repeats):
+            for mode in MODES:
+                folder = os.path.join(tmp, f"{mode}{r}")
+                os.makedirs(folder)
+                runs[mode].append(run_node(mode, a.sim_s, folder, env))
+        best = {m: max(v, key=lambda x: x["rtf"]) for m, v in runs.items()}
+        rp = replay_throughput(best["mcap"]["mcap"])
+        from cfgstts_ros.recording import RecordingReader
+        with RecordingReader(best["both"]["mcap"]) as r:
+            tables = r.channels["/gearbox/contact_force"].message_count
+            complete = r.complete and tables == round(a.sim_s / 0.02)
+    os.close(fd)
+
+    print(f"{'mode':<6}{'RTF (best)':>11}{'runs':>22}{'close s':>9}{'MCAP MB':>9}{'RRD MB':>8}")
+    for m, v in runs.items():
+        b = best[m]
+        all_rtf = ", ".join(f"{x['rtf']:.2f}" for x in v)
+        print(f"{m:<6}{b['rtf']:>11.2f}{all_rtf:>22}"
+              f"{b['close_s']:>9.2f}{b['mcap_bytes'] / 1e6:>9.2f}{b['rrd_bytes'] / 1e6:>8.2f}")
+    bytes_per_s = best["mcap"]["mcap_bytes"] / a.sim_s
+    result = {
+        "spare_rtf_cost_fraction": round(1 - best["both"]["rtf"] / best["off"]["rtf"], 4),
+        "mcap_rtf_cost_fraction": round(1 - best["mcap"]["rtf"] / best["off"]["rtf"], 4),
+        "rtf_off": round(best["off"]["rtf"], 3), "rtf_mcap": round(best["mcap"]["rtf"], 3),
+        "rtf_both": round(best["both"]["rtf"], 3),
+        "bytes_per_sim_s": round(bytes_per_s),
+        "mb_per_sim_minute": round(bytes_per_s * 60 / 1e6, 2),
+        "rrd_mb_per_sim_minute": round(best["both"]["rrd_bytes"] / a.sim_s * 60 / 1e6, 2),
+        "replay_msgs_per_s": round(rp["replay_msgs_per_s"]),
+        "replay_vs_read_ratio": round(rp["replay_msgs_per_s"] / rp["read_msgs_per_s"], 3),
+        "replay_x_realtime": round(rp["replay_msgs_per_s"] / rp["msgs_per_sim_s"], 2),
+        "recording_msgs_per_sim_s": round(rp["msgs_per_sim_s"], 1),
+        "recording_complete": bool(complete),
+        "sim_s": a.sim_s, "repeats": a.repeats,
+    }
+    print(f"replay: {rp['messages']} msgs, {rp['replay_msgs_per_s']:.0f} msgs/s published, "
+          f"{rp['read_msgs_per_s']:.0f} msgs/s read only")
+    out_dir = REPO / "bench" / "results"
+    out_dir.mkdir(exist_ok=True)
+    (out_dir / "recording.json").write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
