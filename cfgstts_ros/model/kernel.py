@@ -85,38 +85,63 @@ def _excite(th, ct, st, wdot, ex, kk, ee, eed):
         eed[i] -= amp * math.sin(arg) * wdot / period
 
 
+# State layout of the vibration coordinates (the 25 DOFs that couple): pinion x at
+# 0..4, y at 5..9, theta_z at 10..14; upper face gear x, y, z, theta_z at 15..18,
+# lower at 19..22; input shafts at 23, 24. The pinions' axial z (free oscillators
+# with no forcing) and the 14 tilts stay at their static zero and are left out.
+# Mesh i couples pinion i % 5 and face gear i // 5 (0 upper, 1 lower); C (7, 10)
+# holds its row of G: pinion x, y, theta_z, face gear x, y, z, theta_z.
 @nb.njit(cache=True, inline="always")
-def _accel(q, v, kk, ee, eed, out, f, minv, ks, gi, gv, shs, shp, kt, c, b, gapdamp, qv):
-    """Vibration accelerations `out` (na,) for state (q, v) and mesh excitation."""
-    na = q.shape[0]
-    for d in range(na):
-        f[d] = qv[d] - ks[d] * q[d]
-    for s in range(shs.shape[0]):
-        tw = q[shs[s]] - q[shp[s]]
-        f[shs[s]] -= kt[s] * tw
-        f[shp[s]] += kt[s] * tw
-    for i in range(gi.shape[0]):
-        dl = -ee[i]
-        dd = -eed[i]
-        for j in range(gi.shape[1]):
-            dl += gv[i, j] * q[gi[i, j]]
-            dd += gv[i, j] * v[gi[i, j]]
-        if dl >= b[i]:
-            F = kk[i] * (dl - b[i]) + c[i] * dd
-        elif dl <= -b[i]:
-            F = kk[i] * (dl + b[i]) + c[i] * dd
+def _accel(q, v, kk, ee, eed, out, F, minv, ks, C, kt, c, b, gapdamp, qv):
+    """Vibration accelerations `out` (25,) for state (q, v) and mesh excitation."""
+    for i in range(10):
+        j = i % 5
+        g = 15 if i < 5 else 19
+        dl = (C[0, i] * q[j] + C[1, i] * q[5 + j] + C[2, i] * q[10 + j] + C[3, i] * q[g]
+              + C[4, i] * q[g + 1] + C[5, i] * q[g + 2] + C[6, i] * q[g + 3] - ee[i])
+        dd = (C[0, i] * v[j] + C[1, i] * v[5 + j] + C[2, i] * v[10 + j] + C[3, i] * v[g]
+              + C[4, i] * v[g + 1] + C[5, i] * v[g + 2] + C[6, i] * v[g + 3] - eed[i])
+        bi = b[i]
+        if dl >= bi:
+            F[i] = kk[i] * (dl - bi) + c[i] * dd
+        elif dl <= -bi:
+            F[i] = kk[i] * (dl + bi) + c[i] * dd
         else:
-            F = c[i] * dd if gapdamp else 0.0
-        for j in range(gi.shape[1]):
-            f[gi[i, j]] -= gv[i, j] * F
-    for d in range(na):
-        out[d] = f[d] * minv[d]
+            F[i] = c[i] * dd if gapdamp else 0.0
+    for j in range(5):
+        fu = F[j]
+        fl = F[5 + j]
+        out[j] = (qv[j] - ks[j] * q[j] - C[0, j] * fu - C[0, 5 + j] * fl) * minv[j]
+        out[5 + j] = (qv[5 + j] - ks[5 + j] * q[5 + j] - C[1, j] * fu
+                      - C[1, 5 + j] * fl) * minv[5 + j]
+        out[10 + j] = (qv[10 + j] - C[2, j] * fu - C[2, 5 + j] * fl) * minv[10 + j]
+    for gg in range(2):
+        g = 15 + 4 * gg
+        o = 5 * gg
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        st = 0.0
+        for j in range(5):
+            fi = F[o + j]
+            sx += C[3, o + j] * fi
+            sy += C[4, o + j] * fi
+            sz += C[5, o + j] * fi
+            st += C[6, o + j] * fi
+        out[g] = (qv[g] - ks[g] * q[g] - sx) * minv[g]
+        out[g + 1] = (qv[g + 1] - ks[g + 1] * q[g + 1] - sy) * minv[g + 1]
+        out[g + 2] = (qv[g + 2] - ks[g + 2] * q[g + 2] - sz) * minv[g + 2]
+        out[g + 3] = (qv[g + 3] - st) * minv[g + 3]
+    for s in range(2):             # input shafts drive pinions 0 and 1
+        tw = kt[s] * (q[23 + s] - q[10 + s])
+        out[23 + s] = (qv[23 + s] - tw) * minv[23 + s]
+        out[10 + s] += tw * minv[10 + s]
 
 
 @nb.njit(cache=True)
 def run(q, v, rig, n_out, dec, h, n_start,
         mode, zp, theta_wrap, tq0, tq1, tq_n0, tq_nr, om0, om1, om_n0, om_nr,
-        P, rvec, gov, minv, ks, gi, gv, shs, shp, kt, ex, c, b, gapdamp, qlim,
+        P, rvec, gov, minv, ks, C, kt, ex, c, b, gapdamp, qlim,
         out_q, out_v, out_rig, out_tq):
     """Advance n_out * dec RK4 steps of size h (s), recording every dec-th state.
 
@@ -136,7 +161,8 @@ def run(q, v, rig, n_out, dec, h, n_start,
     asum = np.empty(na)
     qs = np.empty(na)
     vs = np.empty(na)
-    nm = gi.shape[0]
+    nm = 10
+    mesh_F = np.empty(nm)
     kk1 = np.empty(nm); ee1 = np.empty(nm); ed1 = np.empty(nm)
     kk2 = np.empty(nm); ee2 = np.empty(nm); ed2 = np.empty(nm)
     kk3 = np.empty(nm); ee3 = np.empty(nm); ed3 = np.empty(nm)
@@ -188,28 +214,28 @@ def run(q, v, rig, n_out, dec, h, n_start,
             _excite(t1, math.cos(t1), math.sin(t1), w1, ex, kk1, ee1, ed1)
             _excite(t2, math.cos(t2), math.sin(t2), w2, ex, kk2, ee2, ed2)
             _excite(t3, math.cos(t3), math.sin(t3), w3, ex, kk3, ee3, ed3)
-            _accel(q, v, kk1, ee1, ed1, acc, f, minv, ks, gi, gv, shs, shp, kt,
+            _accel(q, v, kk1, ee1, ed1, acc, mesh_F, minv, ks, C, kt,
                    c, b, gapdamp, qv)
             for d in range(na):
                 vsum[d] = v[d]
                 asum[d] = acc[d]
                 qs[d] = q[d] + hh * v[d]
                 vs[d] = v[d] + hh * acc[d]
-            _accel(qs, vs, kk2, ee2, ed2, acc, f, minv, ks, gi, gv, shs, shp, kt,
+            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt,
                    c, b, gapdamp, qv)
             for d in range(na):
                 vsum[d] += 2.0 * vs[d]
                 asum[d] += 2.0 * acc[d]
                 qs[d] = q[d] + hh * vs[d]
                 vs[d] = v[d] + hh * acc[d]
-            _accel(qs, vs, kk2, ee2, ed2, acc, f, minv, ks, gi, gv, shs, shp, kt,
+            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt,
                    c, b, gapdamp, qv)
             for d in range(na):
                 vsum[d] += 2.0 * vs[d]
                 asum[d] += 2.0 * acc[d]
                 qs[d] = q[d] + h * vs[d]
                 vs[d] = v[d] + h * acc[d]
-            _accel(qs, vs, kk3, ee3, ed3, acc, f, minv, ks, gi, gv, shs, shp, kt,
+            _accel(qs, vs, kk3, ee3, ed3, acc, mesh_F, minv, ks, C, kt,
                    c, b, gapdamp, qv)
             h6 = h / 6.0
             for d in range(na):

@@ -51,8 +51,11 @@ def compute_outputs(sim, t, oq, ov, orig, otq, status) -> ChunkResult:
     (n, 3) and applied torques (n, 4)."""
     a = sim.asm
     n = len(t)
-    pos = np.full(44, -1)
-    pos[sim.active] = np.arange(len(sim.active))
+    na = len(sim.active)
+    pos = np.full(44, na)             # DOFs outside the kernel state read a zero column
+    pos[sim.active] = np.arange(na)
+    oq = np.concatenate([oq, np.zeros((n, 1))], axis=1)
+    ov = np.concatenate([ov, np.zeros((n, 1))], axis=1)
     tr, to, sd = pos[_TRANS], pos[_TORS], pos[list(SHAFT_DOF)]
     theta, om = orig[:, 0], orig[:, 1]
     F = np.empty((n, 10)); dte = np.empty((n, 10)); rate = np.empty((n, 10))

@@ -18,19 +18,18 @@ from .simulator import RPM, Simulator
 
 
 @nb.njit(cache=True)
-def _rhs(t, y, om, zp, qv, minv, ks, gi, gv, shs, shp, kt, ex, c, b, gapdamp):
+def _rhs(t, y, om, zp, qv, minv, ks, C, kt, ex, c, b, gapdamp):
     na = y.shape[0] // 2
     q = y[:na]
     v = y[na:]
-    nm = gi.shape[0]
+    nm = 10
     kk = np.empty(nm); ee = np.empty(nm); eed = np.empty(nm)
     th = zp * om * t
     kernel._excite(th, math.cos(th), math.sin(th), zp * om, ex, kk, ee, eed)
     out = np.empty(2 * na)
     acc = np.empty(na)
-    f = np.empty(na)
-    kernel._accel(q, v, kk, ee, eed, acc, f, minv, ks, gi, gv, shs, shp, kt, c, b,
-                  gapdamp, qv)
+    F = np.empty(nm)
+    kernel._accel(q, v, kk, ee, eed, acc, F, minv, ks, C, kt, c, b, gapdamp, qv)
     out[:na] = v
     out[na:] = acc
     return out
@@ -59,8 +58,8 @@ def reference_solution(sim: Simulator, duration_s: float, *, method: str = "DOP8
     if t_eval is None:
         n = int(math.floor(duration_s * sim.output_rate_hz + 1e-7))
         t_eval = (np.arange(1, n + 1)) * sim.output_dt_s
-    args = (om, float(sim.asm.zp), qv, k["minv"], k["ks"], k["gi"], k["gv"], k["shs"],
-            k["shp"], k["kt"], k["ex"], k["c"], k["b"], k["gapdamp"])
+    args = (om, float(sim.asm.zp), qv, k["minv"], k["ks"], k["C"], k["kt"], k["ex"],
+            k["c"], k["b"], k["gapdamp"])
     shift = th0 / om if om > 0 else 0.0       # Theta(t) = th0 + om t
 
     def f(t, y):

@@ -89,8 +89,22 @@ class Simulator:
     # -- set-up --------------------------------------------------------------------
     def _build_kernel_data(self) -> None:
         a, p = self.asm, self.params
-        self.active = np.array([i for i in range(44) if i not in TILT_DOFS])
+        # the kernel's state layout (see kernel.py): pinion x, y, theta_z, face gears
+        # x, y, z, theta_z, input shafts
+        self.active = np.array(
+            [dof(j, "x") for j in range(5)] + [dof(j, "y") for j in range(5)]
+            + [dof(j, "theta_z") for j in range(5)]
+            + [dof(g, ax) for g in (5, 6) for ax in ("x", "y", "z", "theta_z")]
+            + list(SHAFT_DOF))
         pos = {d: k for k, d in enumerate(self.active)}
+        C = np.zeros((7, 10))
+        for i in range(10):
+            j, g = i % 5, 5 + i // 5
+            C[:, i] = [a.G[i, dof(j, "x")], a.G[i, dof(j, "y")], a.G[i, dof(j, "theta_z")],
+                       a.G[i, dof(g, "x")], a.G[i, dof(g, "y")], a.G[i, dof(g, "z")],
+                       a.G[i, dof(g, "theta_z")]]
+        if not {int(d) for d in np.flatnonzero(a.G.any(axis=0))} <= set(pos):
+            raise ModelError("mesh matrix couples DOFs outside the kernel layout")
         nz = [np.flatnonzero(a.G[i]) for i in range(10)]
         w = max(len(z) for z in nz)
         gi = np.zeros((10, w), np.int64)
@@ -106,9 +120,7 @@ class Simulator:
         P = B - np.outer(mphi, a.phi @ B) / a.rigid_inertia
         self._k = dict(
             minv=1.0 / a.m[self.active], ks=a.k_support[self.active], gi=gi, gv=gv,
-            shs=np.array([pos[s] for s in SHAFT_DOF], np.int64),
-            shp=np.array([pos[dof(0, "theta_z")], pos[dof(1, "theta_z")]], np.int64),
-            kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
+            C=np.ascontiguousarray(C), kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
             c=np.full(10, a.c), b=np.full(10, a.b),
             gapdamp=bool(p.mesh.damping_in_gap))
         self._cph = np.cos(np.outer(a.phase, nn))
@@ -313,8 +325,8 @@ class Simulator:
             mode, float(self.asm.zp), self._theta_wrap,
             tq.a0, tq.a1, int(round(tq.t0 / h)), int(round(tq.tr / h)),
             float(om.a0[0]), float(om.a1[0]), int(round(om.t0 / h)), int(round(om.tr / h)),
-            self._P, self._rvec, self._gov, k["minv"], k["ks"], k["gi"], k["gv"],
-            k["shs"], k["shp"], k["kt"], k["ex"], k["c"], k["b"], k["gapdamp"], self._qlim,
+            self._P, self._rvec, self._gov, k["minv"], k["ks"], k["C"], k["kt"], k["ex"],
+            k["c"], k["b"], k["gapdamp"], self._qlim,
             oq, ov, orig, otq)
         n_done = done // dec
         t = (self._n_out + 1 + np.arange(n_done)) * self.output_dt_s
