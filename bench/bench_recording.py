@@ -22,7 +22,7 @@ bench/results/recording.json):
   recording_complete        the MCAP+Rerun run's file is finalized and holds every
                             chunk (one contact_force table per 20 ms of sim time)
 
-Usage: python bench/bench_recording.py [--sim-s 6] [--repeats 2]
+Usage: python bench/bench_recording.py [--sim-s 5] [--repeats 3]   (about a minute)
 Environment: ROS traffic stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 on a leased ROS_DOMAIN_ID.
 """
@@ -124,8 +124,8 @@ def replay_throughput(path: str) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sim-s", type=float, default=6.0, help="sim seconds per node run")
-    ap.add_argument("--repeats", type=int, default=2, help="runs per mode (best is kept)")
+    ap.add_argument("--sim-s", type=float, default=5.0, help="sim seconds per node run")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per mode (best is kept)")
     a = ap.parse_args()
     domain, fd = lease_domain()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain))

@@ -8,7 +8,7 @@ visited in sorted order and each type appears once. Decoders such as
 
 Type names may be given as ``pkg/msg/Type`` or ``pkg/Type``. ``.msg`` files are
 looked up as ``<prefix>/share/<pkg>/msg/<Type>.msg`` for every prefix in
-``AMENT_PREFIX_PATH`` (the ament resource index layout).
+``AMENT_PREFIX_PATH``, then ``sys.prefix`` (the ament resource index layout).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -55,9 +56,14 @@ def normalize_type_name(type_name: str) -> str:
 
 
 def ament_prefixes(env: Optional[Dict[str, str]] = None) -> List[Path]:
-    """The prefixes of ``AMENT_PREFIX_PATH`` (``os.pathsep`` separated), in order."""
+    """The prefixes of ``AMENT_PREFIX_PATH`` (``os.pathsep`` separated), in order, then
+    the running interpreter's ``sys.prefix`` (a venv from the ROS 2 PyPI wheels is an
+    ament prefix, and nothing there sets AMENT_PREFIX_PATH)."""
     value = (os.environ if env is None else env).get("AMENT_PREFIX_PATH", "")
-    return [Path(p) for p in value.split(os.pathsep) if p]
+    out = [Path(p) for p in value.split(os.pathsep) if p]
+    if Path(sys.prefix) not in out:
+        out.append(Path(sys.prefix))
+    return out
 
 
 def find_msg_file(type_name: str, prefixes: Sequence[Path]) -> Path:
@@ -67,7 +73,7 @@ def find_msg_file(type_name: str, prefixes: Sequence[Path]) -> Path:
         candidate = prefix / "share" / pkg / namespace / f"{name}.msg"
         if candidate.is_file():
             return candidate
-    searched = ", ".join(str(p) for p in prefixes) or "(AMENT_PREFIX_PATH is empty)"
+    searched = ", ".join(str(p) for p in prefixes) or "(no prefix)"
     raise SchemaNotFoundError(
         f"no definition for message type {type_name!r}: "
         f"share/{pkg}/{namespace}/{name}.msg not found under {searched}; "
