@@ -148,7 +148,8 @@ class McapRecorder:
         self._channels: Dict[str, Channel] = {}
         self._queue: "queue.SimpleQueue" = queue.SimpleQueue()
         self._queued_bytes = 0
-        self._error: Optional[str] = None
+        self._error: Optional[str] = None   # first problem, for diagnostics
+        self._failed = False                # an I/O failure: the file takes nothing more
         self._dropped = 0
         self._messages = 0          # handed to the MCAP writer (on disk or in the open chunk)
         self._on_disk_messages = 0  # in complete chunks written to the file
@@ -213,12 +214,16 @@ class McapRecorder:
             raise RecordingError(f"write() needs the Channel from add_channel(), got {channel!r}")
         size = len(data)
         with self._lock:
-            if self._closed or self._error is not None or \
-                    self._queued_bytes + size > self._max_queue_bytes:
+            if self._closed or self._failed:
                 self._dropped += 1
-                if self._error is None and not self._closed:
-                    self._error = (f"recording {self._path!r} falling behind: more than "
-                                   f"{self._max_queue_bytes} bytes queued, dropping messages")
+                return
+            if self._queued_bytes + size > self._max_queue_bytes:
+                # A backlog costs messages, never the caller's time; writing resumes as
+                # soon as the queue has room again.
+                self._dropped += 1
+                if self._error is None:
+                    self._error = (f"recording {self._path!r} fell behind: more than "
+                                   f"{self._max_queue_bytes} bytes queued, messages dropped")
                 return
             self._queued_bytes += size
         self._queue.put(("msg", channel.id, bytes(data), int(log_time_ns), int(publish_time_ns)))
@@ -273,7 +278,8 @@ class McapRecorder:
     # ------------------------------------------------------------------ writer thread
     def _fail(self, exc: BaseException, what: str) -> None:
         with self._lock:
-            if self._error is None:
+            self._failed = True
+            if self._error is None or "fell behind" in self._error:
                 reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
                 self._error = f"{what} {self._path!r} failed: {reason}"
             lost = self._chunk_msgs
@@ -295,7 +301,7 @@ class McapRecorder:
             if kind is _STOP:
                 self._finish()
                 return
-            if self._error is not None:
+            if self._failed:
                 if kind == "msg":
                     with self._lock:
                         self._queued_bytes -= len(item[2])
@@ -315,7 +321,7 @@ class McapRecorder:
                     assert got == channel.id, (got, channel.id)
                 elif kind == "metadata":
                     self._flush_chunk()
-                    if self._error is None:
+                    if not self._failed:
                         self._writer.add_metadata(item[1], item[2])
                         self._file.flush()
                         self._bytes = self._file.tell()
@@ -342,7 +348,7 @@ class McapRecorder:
             self._flush_chunk()
 
     def _flush_chunk(self) -> None:
-        if self._chunk_msgs == 0 or self._error is not None:
+        if self._chunk_msgs == 0 or self._failed:
             return
         try:
             self._writer.flush()  # closes the chunk, writes its message indexes, flushes
@@ -361,9 +367,9 @@ class McapRecorder:
 
     def _finish(self) -> None:
         try:
-            if self._error is None:
+            if not self._failed:
                 self._flush_chunk()
-            if self._error is None:
+            if not self._failed:
                 self._writer.finish()
                 self._file.flush()
                 if self._fsync:

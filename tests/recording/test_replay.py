@@ -165,8 +165,6 @@ def test_playback_plan_is_pure(recording):
         parse_remaps(["/a=/b"])
 
 
-@pytest.mark.skipif(not (REPO / "cfgstts_ros" / "ros" / "gearbox.py").exists(),
-                    reason="the gearbox node is not in the tree yet")
 def test_replay_of_a_real_node_recording(tmp_path, rec_env):
     """The node records 1 s of sim time as fast as it can; replay at rate 1 follows
     sim time (log time = epoch + sim time) and delivers the recorded bytes."""

@@ -21,9 +21,6 @@ from cfgstts_ros.recording import McapRecorder, MetadataError, RecordingReader  
 from cfgstts_ros.recording.resimulate import main as resimulate_main  # noqa: E402
 from cfgstts_ros.recording.resimulate import resimulate  # noqa: E402
 
-pytestmark = pytest.mark.skipif(not (REPO / "cfgstts_ros" / "ros" / "gearbox.py").exists(),
-                                reason="the gearbox node is not in the tree yet")
-
 SENDER = r"""
 import sys, time
 import rclpy

@@ -197,3 +197,23 @@ def test_write_never_blocks_on_slow_disk(tmp_path):
         per_write = (time.perf_counter() - t0) / 500
     assert per_write < 2e-4, per_write
     assert rec.stats()["messages"] == 500
+
+
+def test_backlog_drops_but_recording_resumes(tmp_path):
+    """A queue over its byte budget drops (counted, reported), then writing resumes."""
+    data = float64_multi_array(np.ones((400, 11)))[1]
+    path = tmp_path / "b.mcap"
+    with McapRecorder(path, max_queue_bytes=3 * len(data)) as rec:
+        ch = rec.add_channel("/gearbox/dte")
+        for i in range(200):  # a burst far faster than the writer thread drains it
+            rec.write(ch, data, i, i)
+        burst = rec.stats()
+        deadline = time.monotonic() + 10
+        while rec.stats()["queued"] and time.monotonic() < deadline:
+            time.sleep(0.01)
+        rec.write(ch, data, 1000, 1000)
+    final = rec.stats()
+    assert burst["dropped"] > 0 and "fell behind" in final["error"]
+    assert final["messages"] + final["dropped"] == 201
+    _, _, _, decoded = _decode_all(path)
+    assert decoded[-1][2] == 1000  # written after the backlog cleared
