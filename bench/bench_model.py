@@ -40,15 +40,15 @@ def kernel_rate(p, sim_s=2.0):
     orig = S.compute_outputs
 
     def timed(*a):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         r = orig(*a)
-        spent[0] += time.perf_counter() - t0
+        spent[0] += time.thread_time() - t0
         return r
     S.compute_outputs = timed
     try:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()        # CPU time of this thread: "one core"
         sim.step(sim_s)
-        wall = time.perf_counter() - t0
+        wall = time.thread_time() - t0
     finally:
         S.compute_outputs = orig
     steps = sim_s / sim.dt_s
@@ -60,12 +60,14 @@ def rtf_rated(p, sim_s=3.0, chunk_s=0.02):
     sim.step(chunk_s)
     n = int(round(sim_s / chunk_s))
     t0 = time.perf_counter()
+    c0 = time.thread_time()
     keep = 0
     for _ in range(n):
         r = sim.step(chunk_s)
         keep += r.contact_force_N.size        # every output is materialised
     wall = time.perf_counter() - t0
-    return sim_s / wall, keep
+    cpu = time.thread_time() - c0
+    return sim_s / wall, sim_s / cpu
 
 
 def vs_scipy(p, window_s=0.01):
@@ -104,8 +106,9 @@ def main():
     rate, dt, out_cost = kernel_rate(p)
     print(f"RK4 kernel: {rate / 1e6:.3f} M steps/s at dt = {dt:.4g} s "
           f"(outputs cost {out_cost:.3f} s per sim s)", file=sys.stderr)
-    rtf, _ = rtf_rated(p)
-    print(f"real-time factor at rated with all outputs: {rtf:.1f}", file=sys.stderr)
+    rtf, rtf_cpu = rtf_rated(p)
+    print(f"real-time factor at rated with all outputs: {rtf:.1f} wall, {rtf_cpu:.1f} per "
+          f"CPU second (differ when the machine is busy)", file=sys.stderr)
     sim = Simulator(p)
     sim.step(0.01)
     tm = 60.0 / (7600 * 23)
@@ -122,6 +125,8 @@ def main():
         "rk4_steps_per_s": rate,
         "dt_s": dt,
         "rtf_rated": rtf,
+        "rtf_rated_per_cpu_s": rtf_cpu,
+        "load_average_1min": os.getloadavg()[0],
         "speedup_vs_solve_ivp": min(ratios.values()),
         "speedup_vs_rk45": ratios["RK45"],
         "speedup_vs_dop853": ratios["DOP853"],

@@ -166,6 +166,8 @@ def run(q, v, rig, n_out, dec, h, n_start,
     kk1 = np.empty(nm); ee1 = np.empty(nm); ed1 = np.empty(nm)
     kk2 = np.empty(nm); ee2 = np.empty(nm); ed2 = np.empty(nm)
     kk3 = np.empty(nm); ee3 = np.empty(nm); ed3 = np.empty(nm)
+    t3p = np.nan                                 # phase and rate of kk3/ee3/ed3
+    w3p = np.nan
     T = np.empty(4)
     Tp = np.full(4, np.nan)
     n = n_start
@@ -211,9 +213,16 @@ def run(q, v, rig, n_out, dec, h, n_start,
             w1 = zp * om
             w2 = zp * (om + a * hh)
             w3 = zp * (om + a * h)
-            _excite(t1, math.cos(t1), math.sin(t1), w1, ex, kk1, ee1, ed1)
+            if t1 == t3p and w1 == w3p:        # the last step's end state: reuse it
+                kk1, kk3 = kk3, kk1
+                ee1, ee3 = ee3, ee1
+                ed1, ed3 = ed3, ed1
+            else:
+                _excite(t1, math.cos(t1), math.sin(t1), w1, ex, kk1, ee1, ed1)
             _excite(t2, math.cos(t2), math.sin(t2), w2, ex, kk2, ee2, ed2)
             _excite(t3, math.cos(t3), math.sin(t3), w3, ex, kk3, ee3, ed3)
+            t3p = t3
+            w3p = w3
             _accel(q, v, kk1, ee1, ed1, acc, mesh_F, minv, ks, C, kt,
                    c, b, gapdamp, qv)
             for d in range(na):
