@@ -115,9 +115,9 @@ def test_publishes_every_topic_at_its_rate_with_contiguous_sim_time(gearbox, ros
 def test_pause_resume_and_reset_keep_sim_time_contiguous(gearbox, ros_probe):
     probe = ros_probe()
     subscribe_all(probe)
-    gearbox("-p", "real_time_factor:=2.0")
+    node = gearbox("-p", "real_time_factor:=2.0")
     cf = f"{NS}/contact_force"
-    assert probe.wait_for(lambda: probe.count(cf) >= 10, 60)
+    assert probe.wait_for(lambda: probe.count(cf) >= 10, 60), node.output()
 
     r = probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=True))
     assert r is not None and r.success and "paused" in r.message

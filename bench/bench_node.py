@@ -1,0 +1,256 @@
+"""Benchmark of the gearbox node: achieved / spare real-time factor, CPU per sim second,
+command latency. Last line of output: one JSON object.
+
+Measured in one run, on this machine:
+1. baseline: the bare model (Simulator.step in chunks, in this process, no ROS);
+2. the node as fast as possible (real_time_factor 0) at the rated condition, all
+   outputs published, with a subscriber on ~/contact_force and /clock, in three set-ups:
+   outputs only, + MCAP recording, + recording and Rerun (save). spare RTF = sim seconds
+   per wall second from the first to the last /clock; CPU = the node process's user +
+   system seconds over the same span (all its threads: loop, executor, MCAP writer,
+   Rerun) per sim second; ``ratio_to_model`` = node RTF / baseline RTF;
+3. command latency: the node in real time (RTF 1, ramp 0, everything on); alternating
+   input-torque commands; wall time from publication to the arrival of the first
+   ~/operating_point (published at the end of each chunk's outputs) whose applied torque
+   equals the command. Target: <= 2 chunk periods.
+
+Usage: python bench/bench_node.py [--sim-s 10] [--commands 20]
+Every ROS process here is on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) with its
+own ROS_DOMAIN_ID.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("BENCH_ROS_DOMAIN_ID", "88")
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+os.environ["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in os.environ.get(
+    "PYTHONPATH", "").split(os.pathsep) if p])
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+import psutil  # noqa: E402
+
+CHUNK_S = 0.02
+
+
+def bench_model(sim_s: float) -> float:
+    """RTF of the bare model stepped in 20 ms chunks (compile excluded)."""
+    from cfgstts_ros.model import Simulator, load_params
+    sim = Simulator(load_params())
+    sim.step(CHUNK_S)
+    n = int(round(sim_s / CHUNK_S))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.step(CHUNK_S)
+    return n * CHUNK_S / (time.perf_counter() - t0)
+
+
+class Probe:
+    """Test-side rclpy node in a thread; raw subscriptions (no deserialization cost)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("bench_probe", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.lock = threading.Lock()
+        self.stop = False
+        self.th = threading.Thread(target=self._spin, daemon=True)
+        self.th.start()
+
+    def _spin(self) -> None:
+        while not self.stop and self.ctx.ok():
+            try:
+                self.ex.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self.stop or not self.ctx.ok():
+                    return
+                raise
+
+    def close(self) -> None:
+        self.stop = True
+        self.th.join(2)
+        self.ex.shutdown(timeout_sec=1)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+def start_node(args: list[str], rec_dir: str, log_path: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "cfgstts_ros.ros.gearbox", "--ros-args", "--params-file",
+           str(REPO / "config" / "gearbox.yaml"), "-p", f"recording_dir:={rec_dir}",
+           "-p", "status_period_s:=0.0", *args]
+    return subprocess.Popen(cmd, stdout=open(log_path, "wb"), stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, cwd=rec_dir)
+
+
+def stop_node(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def bench_fast(probe: Probe, name: str, extra: list[str], sim_s: float, tmp: Path) -> dict:
+    """Node at RTF 0 for sim_s seconds: spare RTF and CPU per sim second."""
+    from rosgraph_msgs.msg import Clock
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+    clocks: list[tuple[float, int, float]] = []   # (wall, sim ns, node cpu s)
+    proc_box: dict = {}
+
+    def on_clock(raw):
+        c = deserialize_message(raw, Clock).clock
+        p = proc_box.get("ps")
+        cpu = float("nan")
+        if p is not None:
+            try:
+                t = p.cpu_times()
+                cpu = t.user + t.system
+            except psutil.Error:
+                pass
+        with probe.lock:
+            clocks.append((time.perf_counter(), c.sec * 10**9 + c.nanosec, cpu))
+
+    tables = [0]
+
+    def on_table(raw):
+        tables[0] += 1
+
+    s1 = probe.node.create_subscription(Clock, "/clock", on_clock, 100, raw=True)
+    s2 = probe.node.create_subscription(Float64MultiArray, "/gearbox/contact_force", on_table,
+                                        100, raw=True)
+    rec_dir = tmp / name
+    rec_dir.mkdir()
+    proc = start_node(["-p", "real_time_factor:=0.0", "-p", f"duration_s:={sim_s + 1.0}", *extra],
+                      str(rec_dir), tmp / f"{name}.log")
+    proc_box["ps"] = psutil.Process(proc.pid)
+    try:
+        rc = proc.wait(120 + 10 * sim_s)
+    finally:
+        stop_node(proc)
+        probe.node.destroy_subscription(s1)
+        probe.node.destroy_subscription(s2)
+    if rc != 0:
+        raise RuntimeError(f"{name}: node exited {rc}:\n{(tmp / f'{name}.log').read_text()}")
+    # skip the first simulated second (discovery, warm-up); measure to the last clock with
+    # a valid CPU sample
+    good = [c for c in clocks if c[1] >= 1_000_000_000 and np.isfinite(c[2])]
+    (w0, s0, c0), (w1, s1_ns, c1) = good[0], good[-1]
+    sim = (s1_ns - s0) / 1e9
+    size = sum(f.stat().st_size for f in rec_dir.glob("gearbox_*"))
+    return {"spare_rtf": sim / (w1 - w0), "cpu_s_per_sim_s": (c1 - c0) / sim,
+            "sim_s": sim, "tables_received": tables[0], "recording_bytes_per_sim_s": size / (sim_s + 1.0)}
+
+
+def bench_latency(probe: Probe, extra: list[str], n_cmd: int, tmp: Path) -> dict:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    seen: list[tuple[float, float]] = []
+    ev = threading.Event()
+    want = [None]
+
+    def on_op(raw):
+        m = deserialize_message(raw, JointState)
+        t = time.perf_counter()
+        if want[0] is not None and m.effort[0] == want[0]:
+            with probe.lock:
+                seen.append((t, m.effort[0]))
+            want[0] = None
+            ev.set()
+
+    sub = probe.node.create_subscription(JointState, "/gearbox/operating_point", on_op, 100,
+                                         raw=True)
+    pub = probe.node.create_publisher(Float64MultiArray, "/gearbox/cmd/input_torque", 10)
+    rec_dir = tmp / "latency"
+    rec_dir.mkdir()
+    proc = start_node(["-p", "real_time_factor:=1.0", "-p", "ramp_s:=0.0", *extra],
+                      str(rec_dir), tmp / "latency.log")
+    lat = []
+    try:
+        end = time.monotonic() + 60
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(2.0)  # past start-up
+        rng = np.random.default_rng(1)
+        for i in range(n_cmd):
+            value = 2000.0 + i   # a new value each time
+            ev.clear()
+            time.sleep(float(rng.uniform(0.05, 0.15)))  # land anywhere within a chunk
+            want[0] = value
+            t0 = time.perf_counter()
+            pub.publish(Float64MultiArray(data=[value, value]))
+            if ev.wait(2.0):
+                lat.append(seen[-1][0] - t0)
+    finally:
+        stop_node(proc)
+        probe.node.destroy_subscription(sub)
+        probe.node.destroy_publisher(pub)
+    if len(lat) < n_cmd:
+        raise RuntimeError(f"only {len(lat)} of {n_cmd} commands were seen applied")
+    a = np.array(lat)
+    return {"command_latency_s": float(np.median(a)), "command_latency_p90_s": float(np.quantile(a, 0.9)),
+            "command_latency_max_s": float(a.max()), "commands": n_cmd}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-s", type=float, default=10.0, help="sim seconds per fast run")
+    ap.add_argument("--commands", type=int, default=20, help="commands in the latency run")
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_node_"))
+    out: dict = {"chunk_period_s": CHUNK_S, "cores": psutil.cpu_count()}
+    try:
+        base = bench_model(a.sim_s)
+        print(f"baseline: bare model RTF {base:.2f}")
+        out["baseline_model_rtf"] = base
+        probe = Probe()
+        try:
+            setups = {"outputs_only": ["-p", "record:=false", "-p", "rerun:=off"],
+                      "recording": ["-p", "record:=true", "-p", "rerun:=off"],
+                      "everything": ["-p", "record:=true", "-p", "rerun:=save"]}
+            for name, extra in setups.items():
+                r = bench_fast(probe, name, extra, a.sim_s, tmp)
+                r["ratio_to_model"] = r["spare_rtf"] / base
+                out[name] = r
+                print(f"{name:13s}: spare RTF {r['spare_rtf']:.2f} ({r['ratio_to_model']:.2f} x the "
+                      f"bare model), CPU {r['cpu_s_per_sim_s']:.3f} s per sim s, "
+                      f"recording {r['recording_bytes_per_sim_s'] / 1e6:.1f} MB per sim s")
+            lat = bench_latency(probe, setups["everything"], a.commands, tmp)
+            print(f"latency      : median {lat['command_latency_s'] * 1e3:.1f} ms, p90 "
+                  f"{lat['command_latency_p90_s'] * 1e3:.1f} ms, max "
+                  f"{lat['command_latency_max_s'] * 1e3:.1f} ms (chunk {CHUNK_S * 1e3:.0f} ms)")
+        finally:
+            probe.close()
+        e = out["everything"]
+        out.update(spare_rtf=e["spare_rtf"], cpu_s_per_sim_s=e["cpu_s_per_sim_s"],
+                   ratio_to_model=e["ratio_to_model"], **lat,
+                   command_latency_chunks=lat["command_latency_s"] / CHUNK_S)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(json.dumps(out, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
