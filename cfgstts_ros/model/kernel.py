@@ -274,29 +274,38 @@ def run(q, v, rig, n_out, dec, h, n_start,
 
 
 @nb.njit(cache=True)
-def mesh_outputs(oq, ov, orig, zp, gi, gv, ex, c, b, gapdamp, F, dte, rate, delta,
-                 state, kk):
-    """Per-sample mesh quantities with the integrator's own formulas.
+def chunk_outputs(oq, ov, orig, zp, C, ex, c, b, gapdamp, ks, minv, phi_t,
+                  F, dte, rate, delta, state, kk, lsc, twist, shaft_w, gear_w, gear_a,
+                  support, accel):
+    """Every per-sample output, with the integrator's own formulas (one pass).
 
-    oq, ov (n, na) vibration states; orig (n, 3) rigid [Theta, Omega, I]. Fills
-    F (N), dte = G q (m), rate = G v (m/s), delta = dte - e (m), state (int8) and
-    kk (N/m), each (n, 10).
+    oq, ov (n, 25) kernel-layout states; orig (n, 3) rigid [Theta, Omega, I];
+    ks, minv (25,) support stiffness and inverse mass in the kernel layout; phi_t (7,)
+    rigid-mode spin of each gear. Fills (n, 10): F (N), dte = G q (m), rate = G v
+    (m/s), delta = dte - e (m), state (int8), kk (N/m); lsc (n, 4); twist, shaft_w
+    (n, 2); gear_w, gear_a (n, 7) spin speed (rad/s) and angle (rad); support (n, 7, 3)
+    bearing forces (N); accel (n, 7, 3) translational accelerations (m/s^2).
     """
-    nm = gi.shape[0]
-    ee = np.empty(nm)
-    eed = np.empty(nm)
-    kr = np.empty(nm)
+    ee = np.empty(10)
+    eed = np.empty(10)
+    kr = np.empty(10)
+    Fa = np.empty(10)
     for o in range(oq.shape[0]):
-        t = zp * orig[o, 0]
-        _excite(t, math.cos(t), math.sin(t), zp * orig[o, 1], ex, kr, ee, eed)
-        for i in range(nm):
-            g = 0.0
-            r = 0.0
-            for j in range(gi.shape[1]):
-                g += gv[i, j] * oq[o, gi[i, j]]
-                r += gv[i, j] * ov[o, gi[i, j]]
-            dl = g - ee[i]
-            dd = r - eed[i]
+        q = oq[o]
+        v = ov[o]
+        th = orig[o, 0]
+        om = orig[o, 1]
+        t = zp * th
+        _excite(t, math.cos(t), math.sin(t), zp * om, ex, kr, ee, eed)
+        for i in range(10):
+            j = i % 5
+            g = 15 if i < 5 else 19
+            gq = (C[0, i] * q[j] + C[1, i] * q[5 + j] + C[2, i] * q[10 + j] + C[3, i] * q[g]
+                  + C[4, i] * q[g + 1] + C[5, i] * q[g + 2] + C[6, i] * q[g + 3])
+            gv = (C[0, i] * v[j] + C[1, i] * v[5 + j] + C[2, i] * v[10 + j] + C[3, i] * v[g]
+                  + C[4, i] * v[g + 1] + C[5, i] * v[g + 2] + C[6, i] * v[g + 3])
+            dl = gq - ee[i]
+            dd = gv - eed[i]
             if dl >= b[i]:
                 f = kr[i] * (dl - b[i]) + c[i] * dd
                 s = 1
@@ -307,8 +316,52 @@ def mesh_outputs(oq, ov, orig, zp, gi, gv, ex, c, b, gapdamp, F, dte, rate, delt
                 f = c[i] * dd if gapdamp else 0.0
                 s = 0
             F[o, i] = f
-            dte[o, i] = g
-            rate[o, i] = r
+            Fa[i] = abs(f)
+            dte[o, i] = gq
+            rate[o, i] = gv
             delta[o, i] = dl
             state[o, i] = s
             kk[o, i] = kr[i]
+        # load sharing, Eq. (21) on |F|: face gears at each input, inputs, idlers
+        lsc[o, 0] = _lsc2(Fa[0], Fa[5])
+        lsc[o, 1] = _lsc2(Fa[1], Fa[6])
+        lsc[o, 2] = _lsc2(Fa[0] + Fa[5], Fa[1] + Fa[6])
+        lsc[o, 3] = _lsc2(Fa[2], Fa[3])
+        for s2 in range(2):
+            twist[o, s2] = q[23 + s2] - q[10 + s2]
+            shaft_w[o, s2] = om + v[23 + s2]
+        for j in range(5):
+            gear_w[o, j] = om * phi_t[j] + v[10 + j]
+            gear_a[o, j] = th * phi_t[j] + q[10 + j]
+            fu = F[o, j]
+            fl = F[o, 5 + j]
+            support[o, j, 0] = ks[j] * q[j]
+            support[o, j, 1] = ks[5 + j] * q[5 + j]
+            support[o, j, 2] = 0.0
+            accel[o, j, 0] = -(support[o, j, 0] + C[0, j] * fu + C[0, 5 + j] * fl) * minv[j]
+            accel[o, j, 1] = -(support[o, j, 1] + C[1, j] * fu + C[1, 5 + j] * fl) * minv[5 + j]
+            accel[o, j, 2] = 0.0
+        for gg in range(2):
+            g = 15 + 4 * gg
+            k = 5 + gg
+            gear_w[o, k] = om * phi_t[k] + v[g + 3]
+            gear_a[o, k] = th * phi_t[k] + q[g + 3]
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            for j in range(5):
+                fi = F[o, 5 * gg + j]
+                sx += C[3, 5 * gg + j] * fi
+                sy += C[4, 5 * gg + j] * fi
+                sz += C[5, 5 * gg + j] * fi
+            for ax, sg in ((0, sx), (1, sy), (2, sz)):
+                support[o, k, ax] = ks[g + ax] * q[g + ax]
+                accel[o, k, ax] = -(support[o, k, ax] + sg) * minv[g + ax]
+
+
+@nb.njit(cache=True, inline="always")
+def _lsc2(a, b):
+    tot = a + b
+    if tot > 0.0:
+        return 2.0 * max(a, b) / tot
+    return np.nan

@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 
 from . import kernel
-from .excitation import load_sharing
 from .topology import SHAFT_DOF, dof
 
 
@@ -47,35 +46,27 @@ _TORS = np.array([dof(g, "theta_z") for g in range(7)])
 
 
 def compute_outputs(sim, t, oq, ov, orig, otq, status) -> ChunkResult:
-    """Outputs from recorded vibration states oq, ov (n, na), rigid [Theta, Omega, I]
-    (n, 3) and applied torques (n, 4)."""
+    """Outputs from recorded kernel-layout states oq, ov (n, 25), rigid [Theta, Omega,
+    I] (n, 3) and applied torques (n, 4)."""
     a = sim.asm
     n = len(t)
-    na = len(sim.active)
-    pos = np.full(44, na)             # DOFs outside the kernel state read a zero column
-    pos[sim.active] = np.arange(na)
-    oq = np.concatenate([oq, np.zeros((n, 1))], axis=1)
-    ov = np.concatenate([ov, np.zeros((n, 1))], axis=1)
-    tr, to, sd = pos[_TRANS], pos[_TORS], pos[list(SHAFT_DOF)]
-    theta, om = orig[:, 0], orig[:, 1]
-    F = np.empty((n, 10)); dte = np.empty((n, 10)); rate = np.empty((n, 10))
-    delta = np.empty((n, 10)); state = np.empty((n, 10), np.int8); k = np.empty((n, 10))
     kd = sim._k
-    kernel.mesh_outputs(oq, ov, orig, float(a.zp), kd["gi"], kd["gv"], kd["ex"], kd["c"],
-                        kd["b"], kd["gapdamp"], F, dte, rate, delta, state, k)
-    qt = oq[:, tr.ravel()].reshape(n, 7, 3)
-    ks = a.k_support[_TRANS]
-    gen = (F @ a.G[:, _TRANS.ravel()]).reshape(n, 7, 3)     # G^T F on translations
-    support = ks * qt
-    acc = -(support + gen) / a.m[_TRANS]
+    f10 = lambda: np.empty((n, 10))          # noqa: E731
+    F, dte, rate, delta, k = f10(), f10(), f10(), f10(), f10()
+    state = np.empty((n, 10), np.int8)
+    lsc = np.empty((n, 4))
+    twist = np.empty((n, 2)); shaft_w = np.empty((n, 2))
+    gear_w = np.empty((n, 7)); gear_a = np.empty((n, 7))
+    support = np.empty((n, 7, 3)); accel = np.empty((n, 7, 3))
+    kernel.chunk_outputs(np.ascontiguousarray(oq), np.ascontiguousarray(ov),
+                         np.ascontiguousarray(orig), float(a.zp), kd["C"], kd["ex"],
+                         kd["c"], kd["b"], kd["gapdamp"], kd["ks"], kd["minv"],
+                         a.phi[_TORS], F, dte, rate, delta, state, k, lsc, twist, shaft_w,
+                         gear_w, gear_a, support, accel)
     return ChunkResult(
         t_s=t, contact_force_N=F, dte_m=dte, dte_rate_m_s=rate, deformation_m=delta,
-        contact_state=state, mesh_stiffness_N_m=k,
-        lsc=load_sharing(F) if n else np.zeros((0, 4)),
-        shaft_twist_rad=oq[:, sd] - oq[:, to[:2]],
-        shaft_speed_rad_s=om[:, None] + ov[:, sd],
-        gear_speed_rad_s=om[:, None] * a.phi[_TORS] + ov[:, to],
-        gear_angle_rad=theta[:, None] * a.phi[_TORS] + oq[:, to],
-        support_force_N=support, gear_accel_m_s2=acc,
+        contact_state=state, mesh_stiffness_N_m=k, lsc=lsc, shaft_twist_rad=twist,
+        shaft_speed_rad_s=shaft_w, gear_speed_rad_s=gear_w, gear_angle_rad=gear_a,
+        support_force_N=support, gear_accel_m_s2=accel,
         input_torque_Nm=otq[:, :2].copy(), load_torque_Nm=otq[:, 2:].copy(),
-        mesh_phase_rad=np.mod(a.zp * theta, 2 * np.pi), status=status)
+        mesh_phase_rad=np.mod(a.zp * orig[:, 0], 2 * np.pi), status=status)

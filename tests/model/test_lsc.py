@@ -34,3 +34,30 @@ def test_contact_law_flanks_and_gap():
     assert F[2] == pytest.approx(-k * 1e-5 + 100.0) and s[2] == -1   # damping never negative
     F2, _ = contact_force(np.full(3, k), c, b, d, dd, damping_in_gap=True)
     assert F2[1] == pytest.approx(100.0)
+
+
+def test_compiled_outputs_agree_with_the_numpy_formulas():
+    """The per-sample outputs computed in the kernel equal the reference formulas of
+    excitation.py / topology.py evaluated on the simulator's full state."""
+    from cfgstts_ros.model import Simulator, excitation, load_params
+    from cfgstts_ros.model.topology import assemble, dof
+    p = load_params()
+    sim = Simulator(p)
+    res = sim.step(0.013)
+    a = assemble(p)
+    q, v = sim.full_state()
+    th, om = sim._rig[0], sim._rig[1]
+    k, e, ed = excitation(p, a.phase, np.array([a.zp * th]), np.array([a.zp * om]))
+    d = a.G @ q - e[0]
+    F, s = contact_force(k[0], a.c, a.b, d, a.G @ v - ed[0])
+    assert np.allclose(res.contact_force_N[-1], F, rtol=1e-12, atol=1e-6)
+    assert np.array_equal(res.contact_state[-1], s)
+    assert np.allclose(res.dte_m[-1], a.G @ q, rtol=1e-12, atol=1e-18)
+    assert np.allclose(res.lsc, load_sharing(res.contact_force_N), equal_nan=True)
+    trans = np.array([[dof(g, x) for x in "xyz"] for g in range(7)])
+    assert np.allclose(res.support_force_N[-1], a.k_support[trans] * q[trans])
+    acc = -(a.k_support[trans] * q[trans] + (F @ a.G)[trans]) / a.m[trans]
+    assert np.allclose(res.gear_accel_m_s2[-1], acc, rtol=1e-9, atol=1e-6)
+    assert np.allclose(res.shaft_twist_rad[-1], q[[42, 43]] - q[[5, 11]])
+    assert np.allclose(res.gear_speed_rad_s[-1], om * a.phi[[dof(g, "theta_z") for g in range(7)]]
+                       + v[[dof(g, "theta_z") for g in range(7)]])
