@@ -70,33 +70,58 @@ def rtf_rated(p, sim_s=3.0, chunk_s=0.02):
     return sim_s / wall, sim_s / cpu
 
 
+def _time_at_error(points, target):
+    """Wall time at force error `target` by log-log interpolation of (error, time)
+    points of a tolerance sweep; the nearest end point when not bracketed."""
+    pts = sorted(points)                       # by error, ascending
+    for (e0, t0), (e1, t1) in zip(pts, pts[1:]):
+        if e0 <= target <= e1 and e1 > e0:
+            w = (np.log(target) - np.log(e0)) / (np.log(e1) - np.log(e0))
+            return float(np.exp(np.log(t0) + w * (np.log(t1) - np.log(t0))))
+    return float(min(pts, key=lambda et: abs(np.log(et[0] / target)))[1])
+
+
 def vs_scipy(p, window_s=0.01):
+    """Ours against solve_ivp over one window, at equal contact-force accuracy.
+
+    Baselines: RK45 and DOP853 on (a) the kernel's own compiled right-hand side and
+    (b) a plain-numpy right-hand side of the same equations."""
+    from cfgstts_ros.model.reference import solve_numpy
     sim = Simulator(p)
     sim.step(0.5)                                    # past the start-up transient
     t, q, v, _ = reference_solution(sim, window_s, rtol=1e-11)
     Fr = forces_from_states(sim, t - sim.t_s, q, v)
     ours = Simulator(p)
     ours.step(0.5)
+    reps = 20
+    probes = []
+    for _ in range(reps):                            # same window, repeated
+        probe = Simulator(p)
+        probe._q[:], probe._v[:], probe._rig[:] = ours._q, ours._v, ours._rig
+        probe._n_out, probe._t_target = ours._n_out, ours._t_target
+        probes.append(probe)
     t0 = time.perf_counter()
-    F = ours.step(window_s).contact_force_N
-    t_ours = time.perf_counter() - t0
+    for probe in probes:
+        F = probe.step(window_s).contact_force_N
+    t_ours = (time.perf_counter() - t0) / reps
     e_ours = _err(F, Fr)
     rows = {}
-    for method in ("RK45", "DOP853"):
-        best = None
-        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-            t0 = time.perf_counter()
-            ts, qs, vs, sol = reference_solution(sim, window_s, method=method, rtol=rtol,
-                                                 atol=np.r_[np.full(len(sim._q), rtol * 1e-4),
-                                                            np.full(len(sim._q), rtol * 1e-1)])
-            wall = time.perf_counter() - t0
-            e = _err(forces_from_states(sim, ts - sim.t_s, qs, vs), Fr)
-            best = (rtol, wall, e, sol.nfev)
-            print(f"  {method:6s} rtol={rtol:.0e}: {wall:7.3f} s, nfev={sol.nfev:8d}, "
-                  f"force error {100 * e:.3f} %", file=sys.stderr)
-            if e <= e_ours:
-                break
-        rows[method] = best
+    for rhs_name, solver in (("compiled", reference_solution), ("numpy", solve_numpy)):
+        for method in ("RK45", "DOP853"):
+            pts = []
+            for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6):
+                na = len(sim._q)
+                atol = np.r_[np.full(na, rtol * 1e-4), np.full(na, rtol * 1e-1)]
+                t0 = time.perf_counter()
+                ts, qs, vs, sol = solver(sim, window_s, method=method, rtol=rtol, atol=atol)
+                wall = time.perf_counter() - t0
+                e = _err(forces_from_states(sim, ts - sim.t_s, qs, vs), Fr)
+                pts.append((e, wall))
+                print(f"  {rhs_name:8s} {method:6s} rtol={rtol:.0e}: {wall:7.3f} s, "
+                      f"nfev={sol.nfev:8d}, force error {100 * e:.3f} %", file=sys.stderr)
+                if e < 0.5 * e_ours:
+                    break
+            rows[f"{rhs_name}_{method}"] = _time_at_error(pts, e_ours)
     return t_ours, e_ours, rows
 
 
@@ -117,19 +142,19 @@ def main():
     t200 = time.perf_counter() - t0
     print(f"200 mesh cycles: {t200:.4f} s (the paper: about 300 s)", file=sys.stderr)
     t_ours, e_ours, rows = vs_scipy(p)
-    ratios = {m: r[1] / t_ours for m, r in rows.items()}
-    print(f"10 ms window: ours {t_ours * 1e3:.2f} ms at {100 * e_ours:.3f} % force error; "
-          + ", ".join(f"{m} {rows[m][1]:.2f} s (rtol {rows[m][0]:.0e}, {100 * rows[m][2]:.3f} %)"
-                      f" = {ratios[m]:.0f}x" for m in rows), file=sys.stderr)
+    ratios = {m: t / t_ours for m, t in rows.items()}
+    print(f"10 ms window at {100 * e_ours:.3f} % force error (scipy interpolated to the "
+          f"same error): ours {t_ours * 1e3:.2f} ms; "
+          + ", ".join(f"{m} {rows[m]:.3f} s = {ratios[m]:.0f}x" for m in rows), file=sys.stderr)
     result = {
         "rk4_steps_per_s": rate,
         "dt_s": dt,
         "rtf_rated": rtf,
         "rtf_rated_per_cpu_s": rtf_cpu,
         "load_average_1min": os.getloadavg()[0],
-        "speedup_vs_solve_ivp": min(ratios.values()),
-        "speedup_vs_rk45": ratios["RK45"],
-        "speedup_vs_dop853": ratios["DOP853"],
+        # conservative headline: scipy on our own compiled right-hand side
+        "speedup_vs_solve_ivp": min(ratios["compiled_RK45"], ratios["compiled_DOP853"]),
+        **{f"speedup_vs_{m}": r for m, r in ratios.items()},
         "force_error_ours": e_ours,
         "seconds_for_200_mesh_cycles": t200,
         "paper_seconds_for_200_mesh_cycles": 300.0,

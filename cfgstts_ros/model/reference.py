@@ -83,3 +83,56 @@ def forces_from_states(sim: Simulator, t_rel: np.ndarray, q: np.ndarray, v: np.n
     res = compute_outputs(sim, t_rel, np.ascontiguousarray(q), np.ascontiguousarray(v),
                           orig, np.zeros((len(t_rel), 4)), sim.status)
     return res.contact_force_N
+
+
+def numpy_rhs(sim: Simulator):
+    """The right-hand side written with plain numpy (dense G, vectorised contact law),
+    as one would write it for solve_ivp without a compiler. Same model, same state
+    layout as reference_solution; for baselines and as an independent check of the
+    compiled kernel. Constant speed and torques, like reference_solution."""
+    from .excitation import contact_force, excitation
+    a = sim.asm
+    act = sim.active
+    Ga = a.G[:, act]
+    minv = 1.0 / a.m[act]
+    cond = sim.condition()
+    ks = cond["support"][act]
+    pos = {d: i for i, d in enumerate(act)}
+    shafts = [(pos[42], pos[5]), (pos[43], pos[11])]
+    kt = cond["shaft_kt"]
+    T = np.r_[sim.commanded()["input_torque_Nm"], sim.commanded()["load_torque_Nm"]]
+    qv = sim._P @ T
+    om = sim.commanded()["speed_rpm"] * RPM
+    th0 = sim._rig[0]
+    na = len(act)
+    p = sim.params
+    phase = a.phase
+
+    def f(t, y):
+        q, v = y[:na], y[na:]
+        k, e, ed = excitation(p, phase, np.array([a.zp * (th0 + om * t)]),
+                              np.array([a.zp * om]))
+        F, _ = contact_force(k[0], a.c, a.b, Ga @ q - e[0], Ga @ v - ed[0],
+                             p.mesh.damping_in_gap)
+        force = qv - ks * q - Ga.T @ F
+        for (s, pn), kts in zip(shafts, kt):
+            tw = kts * (q[s] - q[pn])
+            force[s] -= tw
+            force[pn] += tw
+        return np.concatenate([v, force * minv])
+    return f
+
+
+def solve_numpy(sim: Simulator, duration_s: float, *, method: str = "RK45",
+                rtol: float = 1e-6, atol=None):
+    """solve_ivp on numpy_rhs over the simulator's output grid: (t_s, q, v, sol)."""
+    na = len(sim._q)
+    if atol is None:
+        atol = np.r_[np.full(na, rtol * 1e-4), np.full(na, rtol * 1e-1)]
+    n = int(math.floor(duration_s * sim.output_rate_hz + 1e-7))
+    t_eval = np.arange(1, n + 1) * sim.output_dt_s
+    sol = solve_ivp(numpy_rhs(sim), (0.0, float(t_eval[-1])), np.r_[sim._q, sim._v],
+                    method=method, rtol=rtol, atol=atol, t_eval=t_eval)
+    if not sol.success:
+        raise RuntimeError(f"numpy reference failed: {sol.message}")
+    return sim.t_s + sol.t, sol.y[:na].T, sol.y[na:].T, sol

@@ -193,3 +193,26 @@ def test_bad_arguments_are_named(params):
         sim.set_command(speed_rpm=-5.0)
     with pytest.raises(ModelError, match="duration_s"):
         sim.step(-1.0)
+
+
+def test_numpy_right_hand_side_matches_the_compiled_one(params):
+    """An independent numpy implementation of the equations gives the compiled
+    kernel's right-hand side, at states across all contact regimes."""
+    from cfgstts_ros.model.reference import _rhs, numpy_rhs
+    from cfgstts_ros.model.simulator import RPM
+    sim = Simulator(params)
+    res = sim.step(0.05)
+    assert (res.contact_state == 0).any() and (res.contact_state == -1).any()
+    f_np = numpy_rhs(sim)
+    k = sim._k
+    T = np.r_[sim.commanded()["input_torque_Nm"], sim.commanded()["load_torque_Nm"]]
+    om = 7600 * RPM
+    rng = np.random.default_rng(3)
+    y0 = np.r_[sim._q, sim._v]
+    for _ in range(20):
+        y = y0 * (1 + 0.3 * rng.standard_normal(y0.shape))
+        t = rng.uniform(0, 1e-3)
+        a = f_np(t, y)
+        b = _rhs(t + sim._rig[0] / om, y, om, 23.0, sim._P @ T, k["minv"], k["ks"], k["C"],
+                 k["kt"], k["ex"], k["c"], k["b"], k["gapdamp"])
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
