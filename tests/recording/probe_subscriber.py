@@ -4,7 +4,8 @@
 
 Subscribes with raw=True (the bytes as sent), reliable, keep_all; stamps every
 arrival with time.monotonic_ns(); prints "ready" once subscriptions exist; ends when
-every COUNT is reached (then waits --idle more seconds for extras) or at --timeout;
+every COUNT is reached (then waits --idle more seconds for extras), after --quiet-s
+without messages once some arrived, or at --timeout;
 writes {topic: [[arrival_ns, hex], ...]} to OUT.json.
 """
 import argparse
@@ -22,6 +23,8 @@ def main():
     p.add_argument("specs", nargs="+")
     p.add_argument("--idle", type=float, default=0.5)
     p.add_argument("--timeout", type=float, default=30.0)
+    p.add_argument("--quiet-s", type=float, default=None,
+                   help="also stop once something arrived and then nothing for this long")
     a = p.parse_args()
     rclpy.init()
     node = rclpy.create_node("probe_subscriber")
@@ -41,9 +44,16 @@ def main():
     print("ready", flush=True)
     deadline = time.monotonic() + a.timeout
     done_at = None
+    last = [None]
     while time.monotonic() < deadline:
+        before = sum(len(v) for v in got.values())
         rclpy.spin_once(node, timeout_sec=0.01)
-        if done_at is None and all(len(got[t]) >= n for t, n in want.items()):
+        if sum(len(v) for v in got.values()) != before:
+            last[0] = time.monotonic()
+        if a.quiet_s is not None and last[0] is not None and \
+                time.monotonic() - last[0] > a.quiet_s:
+            break
+        if done_at is None and want and all(len(got[t]) >= n for t, n in want.items()):
             done_at = time.monotonic()
         if done_at is not None and time.monotonic() - done_at > a.idle:
             break
