@@ -351,6 +351,7 @@ class McapRecorder:
         if self._chunk_msgs == 0 or self._failed:
             return
         try:
+            self._check_still_there()
             self._writer.flush()  # closes the chunk, writes its message indexes, flushes
             if self._fsync:
                 os.fsync(self._file.fileno())
@@ -364,6 +365,17 @@ class McapRecorder:
             self._chunks += 1
             self._bytes = position
         self._chunk_payload = 0
+
+    def _check_still_there(self) -> None:
+        """Writes to a deleted file (or one in a deleted folder) succeed on POSIX and go
+        nowhere: compare the open file with what the path names now."""
+        try:
+            same = os.path.samestat(os.stat(self._path), os.fstat(self._file.fileno()))
+        except FileNotFoundError:
+            same = False
+        if not same:
+            raise RecordingError("the file (or its folder) was removed or replaced while "
+                                 "recording")
 
     def _finish(self) -> None:
         try:

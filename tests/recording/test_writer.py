@@ -217,3 +217,23 @@ def test_backlog_drops_but_recording_resumes(tmp_path):
     assert final["messages"] + final["dropped"] == 201
     _, _, _, decoded = _decode_all(path)
     assert decoded[-1][2] == 1000  # written after the backlog cleared
+
+
+def test_folder_removed_while_recording_is_reported(tmp_path):
+    import shutil
+    folder = tmp_path / "recordings"
+    folder.mkdir()
+    data = float64_multi_array(np.ones((40, 11)))[1]
+    rec = McapRecorder(folder / "run.mcap", flush_period_s=0.05)
+    ch = rec.add_channel("/gearbox/dte")
+    rec.write(ch, data, 1, 1)
+    deadline = time.monotonic() + 10
+    while rec.stats()["chunks"] < 1 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    shutil.rmtree(folder)
+    for i in range(20):
+        rec.write(ch, data, 2 + i, 2 + i)  # never raises
+        time.sleep(0.01)
+    stats = rec.close()
+    assert "removed" in stats["error"] and "run.mcap" in stats["error"]
+    assert stats["messages_on_disk"] == 1 and stats["dropped"] == 20
