@@ -20,10 +20,12 @@ entity tree and units.
 
 from __future__ import annotations
 
+import atexit
 import logging
 import queue
 import threading
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +44,9 @@ MODES = ("off", "save", "spawn", "connect")
 GROUPS = {"meshes": ("force", "dte", "contact_state"), "lsc": ("lsc",),
           "shafts": ("speed", "torque", "twist"), "outputs": ("speed", "torque")}
 _STOP = object()
+_MAX_BATCH_PARTS = 256   # series groups per batch (4 per chunk): bounds one batch's send time
 _log = logging.getLogger("cfgstts_ros.viz")
+_OPEN: "weakref.WeakSet[RerunMirror]" = weakref.WeakSet()
 
 
 def _entity(group: str, field: str, i: int) -> str:
@@ -135,6 +139,7 @@ class RerunMirror:
                 return
         self._thread = threading.Thread(target=self._run, name="rerun-mirror", daemon=True)
         self._thread.start()
+        _OPEN.add(self)
 
     # --- caller side: cheap, never blocks (unless lossless) ------------------------
     @property
@@ -208,15 +213,27 @@ class RerunMirror:
         if self._closed:
             return
         self._closed = True
+        _OPEN.discard(self)
         if self._thread is None:
             return
         try:
-            self._queue.put(_STOP, timeout=timeout_s)
+            self._queue.put(_STOP, timeout=0.0 if self._stalled() else min(timeout_s, 1.0))
         except queue.Full:
             pass
-        self._thread.join(timeout_s)
+        deadline = time.monotonic() + timeout_s
+        while self._thread.is_alive() and time.monotonic() < deadline:
+            self._thread.join(0.05)
+            if self._stalled():
+                break                          # stuck in one send: it will not come back
         if self._thread.is_alive():
-            self._warn(f"Rerun mirror did not finish within {timeout_s:g} s; abandoning it")
+            if not self._disabled_reason:
+                self._disabled_reason = f"Rerun sink stalled: not finished within {timeout_s:g} s"
+            # rerun's own exit handler would wait for this sink forever: drop it, so the
+            # process can still exit (other mirrors are closed by _close_open_mirrors).
+            rr.unregister_shutdown()
+            self._warn(f"Rerun mirror ({self.mode}) could not finish its sink "
+                       f"({self._disabled_reason}): abandoned, with rerun's exit-time flush "
+                       f"turned off so that the process can exit")
 
     def __enter__(self) -> "RerunMirror":
         return self
@@ -224,9 +241,15 @@ class RerunMirror:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _enqueue(self, item: list) -> None:
+    def _stalled(self) -> bool:
+        """True when the worker has been inside one send for over stall_timeout_s (never
+        in lossless mode, where a slow sink only slows the offline caller)."""
         busy = self._busy_since
-        if busy is not None and time.monotonic() - busy > self._stall_timeout_s:
+        return (not self._lossless and busy is not None
+                and time.monotonic() - busy > self._stall_timeout_s)
+
+    def _enqueue(self, item: list) -> None:
+        if self._stalled():
             self._disable(f"Rerun sink stalled for more than {self._stall_timeout_s:g} s")
             return
         try:
@@ -280,7 +303,8 @@ class RerunMirror:
                     deadline = time.monotonic() + self._batch_wall_s
                 pending.extend(item)
                 self._stats["chunks_logged"] += 1
-            if pending and (time.monotonic() >= deadline or self._batch_wall_s == 0.0):
+            if pending and (time.monotonic() >= deadline or self._batch_wall_s == 0.0
+                            or len(pending) >= _MAX_BATCH_PARTS):
                 self._send_batch(pending)
                 pending = []
             if self.mode in ("spawn", "connect") and not self._disabled_reason and \
@@ -393,3 +417,11 @@ class RerunMirror:
             self._rec.disconnect()
         except Exception as exc:
             self._warn(f"Rerun mirror: closing the sink failed: {exc}")
+
+
+@atexit.register
+def _close_open_mirrors() -> None:
+    """At exit, before rerun's own handler (atexit runs last-registered first): close
+    every mirror still open, each with a bounded wait."""
+    for mirror in list(_OPEN):
+        mirror.close(timeout_s=5.0)

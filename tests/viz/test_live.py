@@ -155,3 +155,26 @@ def test_spawned_viewer_that_cannot_open_a_window_is_detected(monkeypatch, sim_c
     mirror.close()
     assert time.monotonic() - t0 < 2.0
     assert _wait(lambda: not port_open("127.0.0.1", port), 5.0)
+
+
+@pytest.mark.parametrize("how", ["close", "noclose"])
+def test_a_hung_viewer_never_stalls_the_caller_nor_its_exit(how):
+    """A peer that accepts the TCP connection and then never answers fills rerun's
+    buffers; the mirror must notice the stall, and neither log_chunk, close nor the
+    process exit may wait for it."""
+    import json
+    import sys
+
+    from viz_helpers import REPO
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, str(REPO / "tests" / "viz" / "hung_sink_child.py"), how],
+                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - t0
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["send_columns"] > 0                      # it did send before the stall
+    assert out["worst_call_s"] < 0.1, out
+    assert not out["enabled"] and "stalled" in out["reason"], out
+    if how == "close":
+        assert out["close_s"] < 2.0, out
+    assert took < 30.0, (took, proc.stderr[-2000:])     # 7 s of logging + start + exit
