@@ -9,7 +9,11 @@ Messages are sent as recorded (the CDR bytes go straight to ``publish``, no
 deserialization) on publishers of the recorded type (imported from the type name)
 with the recorded ``offered_qos_profiles``, at ``log_time`` spacing divided by
 ``--rate``. ``--clock`` publishes ``/clock`` from the playback log time at HZ (40 if
-no value) and then skips a recorded ``/clock`` topic. A file cut short (SIGKILL) is
+no value), as ``ros2 bag play --clock`` does, and then skips a recorded ``/clock``
+topic. For the gearbox's recordings log time is ``sim_time_epoch_ns`` + sim time;
+without ``--clock`` the recorded ``/clock`` (sim time, one per chunk, what the node
+published) is replayed like any topic, which is what ``use_sim_time`` nodes that also
+read the messages' sim-time stamps want. A file cut short (SIGKILL) is
 replayed up to its last complete chunk, with a warning. Exit status: 0 at the end
 or on SIGINT/SIGTERM, 2 for a bad file or bad options (the message says which).
 """
