@@ -1,0 +1,320 @@
+"""Virtual sensors of a test rig: housing accelerometers, tachometers/encoders, torque.
+
+:class:`VirtualSensors` turns each ``ChunkResult`` into sensor tables at the sensor
+sample rate (an integer decimation of the model output rate), with all filter, noise
+and encoder state carried across chunks, so a run cut into any chunks gives the same
+samples, and the same seed gives the same noise.
+
+- Accelerometers (``accel``, m/s^2), one per bearing and axis: the bearing (support)
+  force of the gear (N, ``source: support_force``) or the gear's own translational
+  acceleration (``source: gear_accel``), times a gain per axis (m/s^2 per N, or 1),
+  optionally through a second-order housing resonance
+  ``H(s) = w^2 / (s^2 + 2 zeta w s + w^2)`` (unit gain below, 1 / (2 zeta) at the
+  resonance), bilinear with pre-warping so the digital peak sits at ``frequency_hz``.
+- Tachometers / encoders (``tacho``): per member the angle (rad in [0, 2 pi), floor-
+  quantized to ``counts_per_rev`` encoder counts) and the once-per-revolution pulse:
+  the time (s, interpolated between model samples) of the crossing of the mark angle,
+  in the row of the first sensor sample at or after it, NaN in other rows.
+- Torque sensors (``torque``, N m): shaft twist x the shaft's torsional stiffness in
+  force (the condition's ``shaft_kt``).
+
+Noise: white Gaussian, standard deviation per sensor type, from one seeded
+``numpy.random.Generator`` per sensor type (seed 0.. 2^63); then quantization to a step
+(0 = none). With zero noise and step the signals are deterministic functions of the
+model outputs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from scipy import signal
+
+from cfgstts_ros.model.topology import GEAR_NAMES, SHAFT_NAMES
+
+TACHO_MEMBERS = SHAFT_NAMES + GEAR_NAMES
+AXES = "xyz"
+
+
+class SensorConfigError(ValueError):
+    """A sensor configuration value is invalid (field, value, allowed)."""
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor set-up. rate_hz: sample rate (Hz, output rate / integer); accel_*: see
+    module doc; noise and quantization in the sensor's unit; seed: int >= 0."""
+
+    rate_hz: float = 20000.0
+    seed: int = 0
+    accel_source: str = "support_force"
+    accel_gears: tuple[int, ...] = tuple(range(7))
+    accel_axes: str = AXES
+    accel_gain: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)
+    accel_resonance_hz: float = 0.0
+    accel_damping_ratio: float = 0.05
+    accel_highpass_hz: float = 1.0
+    accel_noise: float = 0.0
+    accel_quantization: float = 0.0
+    tacho_members: tuple[int, ...] = (0, 1, 7, 6)   # input shafts, upper face gear, tail
+    tacho_counts_per_rev: int = 0
+    tacho_mark_deg: float = 0.0
+    torque_noise: float = 0.0
+    torque_quantization: float = 0.0
+
+    @property
+    def accel_labels(self) -> list[str]:
+        return [f"{GEAR_NAMES[g]}.{a}" for g in self.accel_gears for a in self.accel_axes]
+
+    @property
+    def tacho_labels(self) -> list[str]:
+        return [f"{TACHO_MEMBERS[m]}.{q}" for m in self.tacho_members
+                for q in ("angle_rad", "pulse_time_s")]
+
+    @property
+    def torque_labels(self) -> list[str]:
+        return list(SHAFT_NAMES)
+
+
+def _num(where: str, v, lo: float, hi: float = math.inf, lo_open: bool = False) -> float:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) \
+        and (v > lo if lo_open else v >= lo) and v <= hi
+    if not ok:
+        raise SensorConfigError(f"{where}: got {v!r}, allowed: a number "
+                                f"{'>' if lo_open else '>='} {lo:g}"
+                                + (f" and <= {hi:g}" if math.isfinite(hi) else ""))
+    return float(v)
+
+
+def _keys(where: str, d, allowed: set[str]) -> Mapping:
+    if d is None:
+        return {}
+    if not isinstance(d, Mapping):
+        raise SensorConfigError(f"{where}: got {d!r}, allowed: a mapping")
+    bad = sorted(set(d) - allowed)
+    if bad:
+        raise SensorConfigError(f"{where}: unknown key {bad[0]!r}; allowed: {', '.join(sorted(allowed))}")
+    return d
+
+
+def parse_sensor_config(d: Mapping | None, where: str = "sensors") -> SensorConfig:
+    """SensorConfig from a dict (scenario ``sensors:`` section); errors name the field."""
+    d = _keys(where, d, {"rate_hz", "seed", "accelerometers", "tachometers", "torque"})
+    kw: dict = {}
+    if "rate_hz" in d:
+        kw["rate_hz"] = _num(f"{where}.rate_hz", d["rate_hz"], 0.0, lo_open=True)
+    if "seed" in d:
+        s = d["seed"]
+        if not (isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2 ** 63):
+            raise SensorConfigError(f"{where}.seed: got {s!r}, allowed: an integer 0 .. 2^63-1")
+        kw["seed"] = s
+    a = _keys(f"{where}.accelerometers", d.get("accelerometers"),
+              {"source", "gears", "axes", "gain", "resonance_hz", "damping_ratio", "highpass_hz",
+               "noise_m_s2", "quantization_m_s2"})
+    w = f"{where}.accelerometers"
+    if "source" in a:
+        if a["source"] not in ("support_force", "gear_accel"):
+            raise SensorConfigError(f"{w}.source: got {a['source']!r}, allowed: support_force, gear_accel")
+        kw["accel_source"] = a["source"]
+    if "gears" in a:
+        g = a["gears"]
+        if g == "all":
+            g = list(GEAR_NAMES)
+        if not isinstance(g, list) or not g or any(x not in GEAR_NAMES for x in g):
+            raise SensorConfigError(f"{w}.gears: got {g!r}, allowed: 'all' or a list of "
+                                    f"{', '.join(GEAR_NAMES)}")
+        kw["accel_gears"] = tuple(GEAR_NAMES.index(x) for x in dict.fromkeys(g))
+    if "axes" in a:
+        ax = a["axes"]
+        if not (isinstance(ax, str) and ax and set(ax) <= set(AXES) and len(set(ax)) == len(ax)):
+            raise SensorConfigError(f"{w}.axes: got {ax!r}, allowed: a subset of 'xyz'")
+        kw["accel_axes"] = "".join(c for c in AXES if c in ax)
+    if "gain" in a:
+        gn = a["gain"]
+        gn = [gn] * 3 if isinstance(gn, (int, float)) and not isinstance(gn, bool) else gn
+        if not isinstance(gn, list) or len(gn) != 3:
+            raise SensorConfigError(f"{w}.gain: got {gn!r}, allowed: a number or [gx, gy, gz]")
+        kw["accel_gain"] = tuple(_num(f"{w}.gain[{i}]", x, 0.0) for i, x in enumerate(gn))
+    if "resonance_hz" in a:
+        kw["accel_resonance_hz"] = _num(f"{w}.resonance_hz", a["resonance_hz"], 0.0)
+    if "damping_ratio" in a:
+        kw["accel_damping_ratio"] = _num(f"{w}.damping_ratio", a["damping_ratio"], 0.0, 10.0, lo_open=True)
+    if "highpass_hz" in a:
+        kw["accel_highpass_hz"] = _num(f"{w}.highpass_hz", a["highpass_hz"], 0.0)
+    if "noise_m_s2" in a:
+        kw["accel_noise"] = _num(f"{w}.noise_m_s2", a["noise_m_s2"], 0.0)
+    if "quantization_m_s2" in a:
+        kw["accel_quantization"] = _num(f"{w}.quantization_m_s2", a["quantization_m_s2"], 0.0)
+    t = _keys(f"{where}.tachometers", d.get("tachometers"), {"members", "counts_per_rev", "mark_deg"})
+    w = f"{where}.tachometers"
+    if "members" in t:
+        m = t["members"]
+        if not isinstance(m, list) or not m or any(x not in TACHO_MEMBERS for x in m):
+            raise SensorConfigError(f"{w}.members: got {m!r}, allowed: a list of "
+                                    f"{', '.join(TACHO_MEMBERS)}")
+        kw["tacho_members"] = tuple(TACHO_MEMBERS.index(x) for x in dict.fromkeys(m))
+    if "counts_per_rev" in t:
+        c = t["counts_per_rev"]
+        if not (isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 2 ** 24):
+            raise SensorConfigError(f"{w}.counts_per_rev: got {c!r}, allowed: an integer "
+                                    "0 (no quantization) .. 16777216")
+        kw["tacho_counts_per_rev"] = c
+    if "mark_deg" in t:
+        kw["tacho_mark_deg"] = _num(f"{w}.mark_deg", t["mark_deg"], 0.0, 360.0)
+    q = _keys(f"{where}.torque", d.get("torque"), {"noise_Nm", "quantization_Nm"})
+    if "noise_Nm" in q:
+        kw["torque_noise"] = _num(f"{where}.torque.noise_Nm", q["noise_Nm"], 0.0)
+    if "quantization_Nm" in q:
+        kw["torque_quantization"] = _num(f"{where}.torque.quantization_Nm", q["quantization_Nm"], 0.0)
+    return SensorConfig(**kw)
+
+
+class VirtualSensors:
+    """Stateful sensor chain for one simulator run (see module doc).
+
+    output_rate_hz: the model output rate (Hz); the sensor rate must divide it.
+    """
+
+    def __init__(self, config: SensorConfig, output_rate_hz: float) -> None:
+        self.config = c = config
+        dec = output_rate_hz / c.rate_hz
+        if abs(dec - round(dec)) > 1e-9 * dec or round(dec) < 1:
+            raise SensorConfigError(f"sensors.rate_hz: got {c.rate_hz:g} Hz, allowed: the "
+                                    f"output rate {output_rate_hz:g} Hz divided by a whole number")
+        if c.accel_resonance_hz >= 0.45 * output_rate_hz:
+            raise SensorConfigError(f"sensors.accelerometers.resonance_hz: got "
+                                    f"{c.accel_resonance_hz:g} Hz, allowed: 0 (none) or below "
+                                    f"0.45 x the output rate ({0.45 * output_rate_hz:g} Hz)")
+        self.output_rate_hz = float(output_rate_hz)
+        self.decimation = int(round(dec))
+        self.labels = {"accel": c.accel_labels, "tacho": c.tacho_labels, "torque": c.torque_labels}
+        nacc = len(c.accel_labels)
+        self._gain = np.array([c.accel_gain[AXES.index(a)] for _ in c.accel_gears for a in c.accel_axes])
+        self._cols = [(g, AXES.index(a)) for g in c.accel_gears for a in c.accel_axes]
+        self._sos = []
+        if c.accel_highpass_hz > 0:
+            if c.accel_highpass_hz >= 0.45 * output_rate_hz:
+                raise SensorConfigError(f"sensors.accelerometers.highpass_hz: got "
+                                        f"{c.accel_highpass_hz:g} Hz, allowed: below 0.45 x the "
+                                        f"output rate ({0.45 * output_rate_hz:g} Hz)")
+            self._sos.append(signal.butter(1, c.accel_highpass_hz, btype="highpass",
+                                           fs=self.output_rate_hz, output="sos"))
+        if c.accel_resonance_hz > 0:
+            self._sos.append(_resonance_sos(c.accel_resonance_hz, c.accel_damping_ratio,
+                                            self.output_rate_hz))
+        if self.decimation > 1:      # anti-alias: 8th-order Butterworth at 0.8 x Nyquist
+            self._sos.append(signal.butter(8, 0.8 * c.rate_hz / 2, fs=self.output_rate_hz,
+                                           output="sos"))
+        self._sos = np.concatenate(self._sos) if self._sos else None
+        self._zi = None if self._sos is None else np.zeros((self._sos.shape[0], 2, nacc))
+        self._aa_torque = self.decimation > 1
+        if self._aa_torque:
+            self._tsos = signal.butter(8, 0.8 * c.rate_hz / 2, fs=self.output_rate_hz, output="sos")
+            self._tzi = np.zeros((self._tsos.shape[0], 2, 2))
+        seeds = np.random.SeedSequence(c.seed).spawn(3)
+        self._rng = {k: np.random.Generator(np.random.PCG64(s))
+                     for k, s in zip(("accel", "tacho", "torque"), seeds)}
+        self._mark = math.radians(c.tacho_mark_deg)
+        self._last_psi = None            # (members,) phase past the mark at the last sample
+        self._last_t = None
+        self._pending_pulse = np.full(len(c.tacho_members), np.nan)
+        self.initialised = False
+
+    def process(self, res, shaft_kt_Nm_rad) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Sensor tables of one chunk: {"accel" | "tacho" | "torque": (t (m,), values (m, k))}.
+
+        res: ChunkResult (t_s the model's sim time, s); shaft_kt_Nm_rad (2,): the shaft
+        stiffness in force during the chunk (N m/rad).
+        """
+        c = self.config
+        n = len(res.t_s)
+        gk = np.rint(np.asarray(res.t_s) * self.output_rate_hz).astype(np.int64)
+        keep = np.flatnonzero(gk % self.decimation == 0)
+        t = np.asarray(res.t_s)[keep]
+        out = {}
+        # accelerometers
+        src = res.support_force_N if c.accel_source == "support_force" else res.gear_accel_m_s2
+        x = np.empty((n, len(self._cols)))
+        for k, (g, a) in enumerate(self._cols):
+            x[:, k] = src[:, g, a]
+        x *= self._gain
+        if self._sos is not None and n:
+            if not self.initialised:   # start from the steady state of the first value
+                self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * x[0][None, None, :]
+            x, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+        out["accel"] = (t, self._finish("accel", x[keep], c.accel_noise, c.accel_quantization))
+        # torque
+        kt = np.asarray(shaft_kt_Nm_rad, float)
+        q = res.shaft_twist_rad * kt
+        if self._aa_torque and n:
+            if not self.initialised:
+                self._tzi = signal.sosfilt_zi(self._tsos)[:, :, None] * q[0][None, None, :]
+            q, self._tzi = signal.sosfilt(self._tsos, q, axis=0, zi=self._tzi)
+        out["torque"] = (t, self._finish("torque", q[keep], c.torque_noise, c.torque_quantization))
+        # tachometers / encoders
+        out["tacho"] = (t, self._tacho(res, keep))
+        if n:
+            self.initialised = True
+        return out
+
+    def _finish(self, kind: str, x: np.ndarray, noise: float, step: float) -> np.ndarray:
+        if noise > 0:
+            x = x + noise * self._rng[kind].standard_normal(x.shape)
+        if step > 0:
+            x = np.round(x / step) * step
+        return x
+
+    def _tacho(self, res, keep: np.ndarray) -> np.ndarray:
+        c = self.config
+        n = len(res.t_s)
+        nm = len(c.tacho_members)
+        ang = np.empty((n, nm))
+        for k, m in enumerate(c.tacho_members):
+            if m < 2:     # input shaft: pinion angle + twist (theta_np - theta_nz)
+                ang[:, k] = res.gear_angle_rad[:, m] + res.shaft_twist_rad[:, m]
+            else:
+                ang[:, k] = res.gear_angle_rad[:, m - 2]
+        psi = np.mod(ang - self._mark, 2 * math.pi)
+        t = np.asarray(res.t_s)
+        pulse = np.full((n, nm), np.nan)
+        if n:
+            prev_psi = psi[0] if self._last_psi is None else self._last_psi
+            prev_t = t[0] if self._last_t is None else self._last_t
+            p0 = np.vstack([prev_psi, psi[:-1]])
+            t0 = np.r_[prev_t, t[:-1]]
+            wrap = psi < p0 - math.pi        # crossed the mark (a step is < pi rad)
+            r, col = np.nonzero(wrap)
+            frac = (2 * math.pi - p0[r, col]) / (psi[r, col] + 2 * math.pi - p0[r, col])
+            pulse[r, col] = t0[r] + frac * (t[r] - t0[r])
+            self._last_psi, self._last_t = psi[-1].copy(), t[-1]
+        # carry each pulse to the first kept sample at or after it (the latest wins)
+        vals = np.full((len(keep), 2 * nm), np.nan)
+        for k in range(nm):
+            col = vals[:, 2 * k + 1]
+            rows = np.flatnonzero(np.isfinite(pulse[:, k]))
+            dest = np.searchsorted(keep, rows, side="left")
+            if len(keep) and np.isfinite(self._pending_pulse[k]):
+                col[0] = self._pending_pulse[k]
+                self._pending_pulse[k] = np.nan
+            inside = dest < len(keep)
+            for r, j in zip(rows[inside], dest[inside]):
+                col[j] = pulse[r, k]
+            if (~inside).any():
+                self._pending_pulse[k] = pulse[rows[~inside][-1], k]
+        a = psi[keep] + self._mark
+        a = np.mod(a, 2 * math.pi)
+        if c.tacho_counts_per_rev:
+            step = 2 * math.pi / c.tacho_counts_per_rev
+            a = np.floor(a / step) * step
+        vals[:, 0::2] = a
+        return vals
+
+
+def _resonance_sos(f_hz: float, zeta: float, fs_hz: float) -> np.ndarray:
+    """Second-order section of w^2 / (s^2 + 2 zeta w s + w^2), bilinear, pre-warped at f."""
+    w = 2 * math.pi * f_hz
+    wp = 2 * fs_hz * math.tan(w / (2 * fs_hz))
+    b, a = signal.bilinear([wp * wp], [1.0, 2 * zeta * wp, wp * wp], fs=fs_hz)
+    return signal.tf2sos(b, a)

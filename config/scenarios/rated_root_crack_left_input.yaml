@@ -1,0 +1,17 @@
+# Rated condition (Table 3) with a root crack growing on tooth 3 of the left input
+# pinion: healthy for 1 s, then the crack grows linearly to full severity (a 50 % drop
+# of the mesh stiffness while the tooth is engaged, in both meshes of the pinion).
+name: rated_root_crack_left_input
+description: rated speed and torque; root crack on left input pinion tooth 3 growing from 1 s
+duration_s: 10.0
+initial: {speed_rpm: 7600.0, input_torque_Nm: [2136.0, 2136.0], load_torque_Nm: [19530.0, 1130.0]}
+sensors:
+  rate_hz: 20000.0
+  seed: 1
+  accelerometers: {source: support_force, gears: all, gain: 1.0e-2, resonance_hz: 6000.0,
+                   damping_ratio: 0.05, noise_m_s2: 1.0, quantization_m_s2: 0.01}
+  tachometers: {members: [left_input_shaft, right_input_shaft, upper_face_gear, tail],
+                counts_per_rev: 4096}
+  torque: {noise_Nm: 2.0, quantization_Nm: 0.1}
+faults:
+  - {type: root_crack, gear: left_input, tooth: 3, onset_s: 1.0, severity: 1.0, ramp_s: 8.0}
