@@ -7,7 +7,7 @@
 # ROS_DOMAIN_ID (default 42), PYTEST_ARGS.
 
 SHELL := /bin/bash
-.SHELLFLAGS := -eu -o pipefail -c
+.SHELLFLAGS := -e -o pipefail -c
 .DEFAULT_GOAL := run
 
 VENV ?= .venv

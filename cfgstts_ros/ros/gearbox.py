@@ -181,7 +181,8 @@ class GearboxNode(Node):
         period = float(v["chunk_period_s"])
         duration_samples = int(round(v["duration_s"] * self.rate_hz))
         anchor_wall, anchor_samples, anchor_rtf = time.monotonic(), self.sim_samples, self.rtf
-        next_diag = next_status = time.monotonic()
+        next_diag = time.monotonic() + v["diagnostics_period_s"]
+        next_status = time.monotonic() + v["status_period_s"]
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_diag:
@@ -239,6 +240,8 @@ class GearboxNode(Node):
             k0 = self.sim_samples
             res = self.sim.step(chunk_s)
             offset = self._offset_samples
+            # contiguous: the chunk's samples are exactly the ones after k0
+            assert self.sim_samples == k0 + len(res)
         n = len(res)
         if n:
             gk = offset + np.rint(res.t_s * self.rate_hz).astype(np.int64)
@@ -257,7 +260,6 @@ class GearboxNode(Node):
             self.get_logger().error(f"simulator stopped: {self.sim.status_message}; "
                                     "call ~/reset to start again")
             self._publish_diagnostics(time.monotonic())
-        assert self.sim_samples == k0 + n  # contiguous: no skipped or repeated sample
 
     def _apply_commands(self, apply_ns: int) -> None:
         """Validate and apply every queued command (caller holds the lock)."""

@@ -137,3 +137,41 @@ def test_governed_speed_change_moves_the_mesh_frequency(gearbox, ros_probe):
     assert abs(f1 - 6000 / 60 * 23) < 10, f1          # 2300 Hz
     speed = probe.messages(op)[-1].velocity[0] * 60 / (2 * np.pi)
     assert abs(speed - 6000.0) < 30, speed
+
+
+def test_blown_up_simulator_reports_error_and_reset_recovers(gearbox, ros_probe, tmp_path):
+    """A model whose blow-up guard is 1.5 x the static scale, then 3 x the rated torques."""
+    import yaml
+    from cfgstts_ros.model import default_config_path
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from std_srvs.srv import Trigger
+    cfg = yaml.safe_load(default_config_path().read_text())
+    cfg["integrator"]["blowup_factor"] = 1.5
+    model = tmp_path / "touchy.yaml"
+    model.write_text(yaml.safe_dump(cfg))
+    probe = ros_probe()
+    cf = f"{NS}/contact_force"
+    probe.subscribe(cf, Float64MultiArray)
+    probe.subscribe("/diagnostics", DiagnosticArray)
+    node = gearbox("-p", f"model_config:={model}", "-p", "ramp_s:=0.0", "-p", "real_time_factor:=2.0")
+    assert probe.wait_for(lambda: probe.count(cf) >= 5, 60), node.output()
+    tin = probe.publisher(f"{NS}/cmd/input_torque", Float64MultiArray)
+    tld = probe.publisher(f"{NS}/cmd/load_torque", Float64MultiArray)
+    assert probe.wait_for(lambda: tin.get_subscription_count() and tld.get_subscription_count(), 10)
+    tld.publish(Float64MultiArray(data=[3 * 19530.0, 3 * 1130.0]))
+    tin.publish(Float64MultiArray(data=[3 * 2136.0, 3 * 2136.0]))
+
+    def sim_status():
+        d = probe.messages("/diagnostics")
+        return [s for s in d[-1].status if s.name.endswith("simulation")][0] if d else None
+    assert probe.wait_for(lambda: sim_status() is not None
+                          and sim_status().level == DiagnosticStatus.ERROR, 10), node.output()
+    assert "blew up" in sim_status().message
+    n = probe.count(cf)
+    assert probe.wait_for(lambda: False, 0.5) is False
+    assert probe.count(cf) <= n + 1          # stopped stepping, still alive
+    assert node.proc.poll() is None
+    r = probe.call(Trigger, f"{NS}/reset", Trigger.Request())
+    assert r is not None and r.success
+    assert probe.wait_for(lambda: probe.count(cf) >= n + 10, 10)
+    assert probe.wait_for(lambda: sim_status().level == DiagnosticStatus.OK, 5), sim_status()
