@@ -49,9 +49,18 @@ plan = [("input_torque", Float64MultiArray(data=[2300.0, 2250.0])),
 for kind, msg in plan:
     time.sleep(0.15)
     pubs[kind].publish(msg)
+# A reset mid-run (sim time goes on, the state restarts), then one more command.
+from std_srvs.srv import Trigger
+cli = node.create_client(Trigger, "/gearbox/reset")
+assert cli.wait_for_service(timeout_sec=10), "no reset service"
+future = cli.call_async(Trigger.Request())
+rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+assert future.result() is not None and future.result().success
+time.sleep(0.3)
+pubs["input_torque"].publish(Float64MultiArray(data=[2200.0, 2200.0]))
 for p in pubs.values():
     p.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
-print("sent", len(plan), flush=True)
+print("sent", len(plan) + 1, flush=True)
 time.sleep(0.5)
 rclpy.try_shutdown()
 """
@@ -98,7 +107,7 @@ def test_resimulation_reproduces_node_run_with_commands(commanded_recording, tmp
     assert report.ok, report.text()
     # The node's own verdicts, stored at shutdown, agree with re-validation.
     assert report.recorded_verdicts == {"accepted": report.accepted, "rejected": report.rejected}
-    assert report.accepted == {"input_torque": 1, "load_torque": 1, "speed": 1}
+    assert report.accepted == {"input_torque": 2, "load_torque": 1, "speed": 1}
     assert report.rejected == {"input_torque": 1, "load_torque": 2, "speed": 1}
     assert not report.causes()
     with RecordingReader(commanded_recording) as r:
@@ -112,7 +121,13 @@ def test_resimulation_reproduces_node_run_with_commands(commanded_recording, tmp
         from cfgstts_ros.recording.cdr import decode_joint_state
         efforts = np.array([decode_joint_state(m.data).effort for m in
                             r.iter_messages(topics=["/gearbox/operating_point"])])
-    assert efforts[0, 0] == 2136.0 and efforts[-1, 0] == 2300.0 and efforts[-1, 2] == 21000.0
+    # (The reset brought the torques back to the initial ones; the last command then
+    # set the inputs again.)
+    assert efforts[0, 0] == 2136.0 and 2300.0 in efforts[:, 0] and efforts[:, 2].max() > 19530.0
+    assert efforts[-1, 0] == 2200.0 and efforts[-1, 2] == 19530.0
+    with RecordingReader(commanded_recording) as r:
+        events = [m.data for m in r.iter_messages(topics=["/gearbox/events"])]
+    assert any(b"reset" in e for e in events)
     # The written re-simulation is itself a complete, re-simulatable recording.
     again = resimulate(str(out))
     assert again.ok and again.chunks == report.chunks, again.text()
