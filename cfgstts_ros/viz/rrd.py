@@ -126,14 +126,15 @@ def _read_blueprint(chunks, out: RrdContents) -> None:
     out.views = [v for v in views.values() if "class" in v]
 
 
-def _chunks(reader: rrc.RrdReader, entry):
+def _store_chunks(reader: rrc.RrdReader, entry) -> list:
+    """The chunks of one store: via its manifest, or by a whole-file scan of a file
+    without footer (its writer was killed)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             return list(reader.store(store=entry).stream())
-        except RuntimeError:  # no footer: eager scan of the whole file
-            stream = reader.stream()
-            return [c for c in stream.collect().stream()]
+        except RuntimeError:
+            return list(reader.stream(store=entry).collect().stream())
 
 
 def read_rrd(path: str | Path) -> RrdContents:
@@ -146,7 +147,7 @@ def read_rrd(path: str | Path) -> RrdContents:
     if not recs:
         raise ValueError(f"{path}: no recording store in this .rrd file")
     out = RrdContents(application_id=recs[0].application_id, recording_id=recs[0].recording_id)
-    _read_store(_chunks(reader, recs[0]), out)
+    _read_store(_store_chunks(reader, recs[0]), out)
     if bps:
-        _read_blueprint(_chunks(reader, bps[0]), out)
+        _read_blueprint(_store_chunks(reader, bps[0]), out)
     return out

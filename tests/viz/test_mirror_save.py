@@ -217,3 +217,39 @@ def test_close_is_idempotent_and_later_chunks_are_ignored(tmp_path, sim_chunks):
 def test_bad_arguments_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         RerunMirror(**kwargs)
+
+
+def test_a_killed_writer_leaves_a_readable_prefix(tmp_path):
+    """SIGKILL: no footer, but read_rrd (rerun's reader, whole-file scan) still gets a
+    gap-free prefix of what was logged, with its static data and blueprint."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from viz_helpers import REPO
+    rrd_path, npz = tmp_path / "killed.rrd", tmp_path / "logged.npz"
+    proc = subprocess.Popen([sys.executable, str(REPO / "tests" / "viz" / "save_child.py"),
+                             str(rrd_path), str(npz)], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        line = ""
+        while time.monotonic() < deadline and "ready" not in line:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+        assert "ready" in line, "child did not get ready"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    logged = np.load(npz)
+    rrd = read_rrd(rrd_path)
+    t, force = rrd.scalars(mesh_path("left_input_upper", "force"))
+    assert 0 < len(t) <= len(logged["t_ns"])
+    np.testing.assert_array_equal(t, logged["t_ns"][: len(t)])
+    np.testing.assert_array_equal(force, logged["force"][: len(t)])
+    assert "/schematic/meshes" in rrd.static and len(rrd.views) == len(VIEW_NAMES)
