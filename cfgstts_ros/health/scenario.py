@@ -116,11 +116,12 @@ class Profile:
     def _eval_prev(self, i: int, t: float) -> np.ndarray:
         return self._eval_seg(i - 1, t) if i else self.initial
 
-    def at(self, t: float) -> np.ndarray:
-        """Value at t (s): the last segment with t_s <= t (right-continuous)."""
+    def at(self, t: float, left: bool = False) -> np.ndarray:
+        """Value at t (s): the last segment with t_s <= t (right-continuous); left=True
+        gives the left limit (a segment starting exactly at t is not yet in force)."""
         i = -1
         for k, s in enumerate(self.segments):
-            if s.t_s <= t:
+            if s.t_s < t or (s.t_s == t and not left):
                 i = k
         return self.initial.copy() if i < 0 else self._eval_seg(i, t)
 
@@ -398,13 +399,13 @@ class ScenarioDriver:
                 if prof.segments:
                     if prof.jumps_at(t0_s):
                         self.sim.set_command(**{key: prof.at(t0_s), "ramp_s": 0.0})
-                    kw[key] = prof.at(t1)
+                    kw[key] = prof.at(t1, left=True)
             if kw:
                 self.sim.set_command(**kw, ramp_s=dt_s)
             if sc.speed.segments and sc.speed_mode != "free":
                 if sc.speed.jumps_at(t0_s):
                     self.sim.set_command(speed_rpm=float(sc.speed.at(t0_s)[0]), ramp_s=0.0)
-                self.sim.set_command(speed_rpm=float(sc.speed.at(t1)[0]), ramp_s=dt_s)
+                self.sim.set_command(speed_rpm=float(sc.speed.at(t1, left=True)[0]), ramp_s=dt_s)
         sev = self.severities(t0_s)
         changed = self.changed or sev != self._last_sev
         if changed:
