@@ -13,7 +13,10 @@ bench/results/recording.json):
   spare_rtf_cost_fraction   1 - RTF(MCAP+Rerun) / RTF(both off): share of the spare
                             real-time factor that recording and Rerun cost
   mcap_rtf_cost_fraction    the same for MCAP alone
-  rtf_off, rtf_mcap, rtf_both   achieved RTFs as fast as possible (= spare capacity)
+  rtf_off, rtf_mcap, rtf_both   achieved RTFs as fast as possible (= spare capacity),
+                            best of --repeats interleaved runs (the machine is shared)
+  cpu_s_per_sim_s           CPU seconds (all threads, start-up subtracted) per sim second
+  cpu_cost_fraction         1 - CPU(off) / CPU(MCAP+Rerun): less sensitive to other load
   bytes_per_sim_s, mb_per_sim_minute   MCAP size at the default rates
   rrd_mb_per_sim_minute     .rrd size at the default rates
   replay_msgs_per_s         replay throughput (publish, no subscriber), messages/s
@@ -34,6 +37,7 @@ import glob
 import json
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -44,6 +48,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 _STAMP = re.compile(r"\[(\d+\.\d+)\]")
 MODES = {"off": ("false", "off"), "mcap": ("true", "off"), "both": ("true", "save")}
+SHORT_S = 0.1
 
 
 def lease_domain() -> tuple[int, int]:
@@ -67,8 +72,11 @@ def run_node(mode: str, sim_s: float, folder: str, env: dict) -> dict:
            "-p", f"record:={record}", "-p", f"rerun:={rerun}",
            "-p", f"recording_dir:={folder}", "-p", "status_period_s:=0.0"]
     t0 = time.perf_counter()
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     total = time.perf_counter() - t0
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     log = out.stdout + out.stderr
     if out.returncode != 0:
         raise RuntimeError(f"node ({mode}) exited {out.returncode}:\n{log[-3000:]}")
@@ -86,7 +94,7 @@ def run_node(mode: str, sim_s: float, folder: str, env: dict) -> dict:
     if start is None or end is None:
         raise RuntimeError(f"could not find loop start/end in the node log ({mode}):\n{log[-2000:]}")
     res = {"mode": mode, "loop_s": end - start, "rtf": sim_s / (end - start),
-           "close_s": (closed - end) if closed else 0.0, "process_s": total}
+           "close_s": (closed - end) if closed else 0.0, "process_s": total, "cpu_s": cpu}
     mcaps = sorted(glob.glob(os.path.join(folder, "*.mcap")))
     rrds = sorted(glob.glob(os.path.join(folder, "*.rrd")))
     res["mcap"] = mcaps[-1] if mcaps else None
@@ -134,12 +142,17 @@ def main() -> int:
     runs: dict[str, list] = {m: [] for m in MODES}
     with tempfile.TemporaryDirectory(prefix="bench_recording_") as tmp:
         run_node("off", 0.2, os.path.join(tmp, "warm"), env)  # numba cache, page cache
+        # CPU of start-up and shutdown alone, per mode, to subtract from the long runs.
+        startup = {m: run_node(m, SHORT_S, os.path.join(tmp, f"short_{m}"), env)["cpu_s"]
+                   for m in MODES}
         for r in range(a.repeats):
             for mode in MODES:
                 folder = os.path.join(tmp, f"{mode}{r}")
                 os.makedirs(folder)
                 runs[mode].append(run_node(mode, a.sim_s, folder, env))
         best = {m: max(v, key=lambda x: x["rtf"]) for m, v in runs.items()}
+        cpu = {m: (min(x["cpu_s"] for x in v) - startup[m]) / (a.sim_s - SHORT_S)
+               for m, v in runs.items()}
         rp = replay_throughput(best["mcap"]["mcap"])
         from cfgstts_ros.recording import RecordingReader
         with RecordingReader(best["both"]["mcap"]) as r:
@@ -159,6 +172,8 @@ def main() -> int:
         "mcap_rtf_cost_fraction": round(1 - best["mcap"]["rtf"] / best["off"]["rtf"], 4),
         "rtf_off": round(best["off"]["rtf"], 3), "rtf_mcap": round(best["mcap"]["rtf"], 3),
         "rtf_both": round(best["both"]["rtf"], 3),
+        "cpu_cost_fraction": round(1 - cpu["off"] / cpu["both"], 4),
+        "cpu_s_per_sim_s": {m: round(c, 4) for m, c in cpu.items()},
         "bytes_per_sim_s": round(bytes_per_s),
         "mb_per_sim_minute": round(bytes_per_s * 60 / 1e6, 2),
         "rrd_mb_per_sim_minute": round(best["both"]["rrd_bytes"] / a.sim_s * 60 / 1e6, 2),
