@@ -44,7 +44,11 @@ def make_blueprint(plot_window_s: float | None = 0.05) -> rrb.Blueprint:
                                contents=_contents(mesh_path(m, "contact_state")
                                                   for m in MESH_NAMES),
                                time_ranges=win)
-    schematic = rrb.Spatial3DView(name=VIEW_NAMES[3], origin="/" + SCHEMATIC)
+    # An oblique view from outside the tail gear (gamma = 0) that shows both face gears.
+    schematic = rrb.Spatial3DView(
+        name=VIEW_NAMES[3], origin="/" + SCHEMATIC,
+        eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=[0.75, -0.45, 0.45],
+                                       look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0]))
     lsc = rrb.TimeSeriesView(name=VIEW_NAMES[4], origin="/",
                              contents=_contents(lsc_path(n) for n in LSC_NAMES),
                              time_ranges=win)
