@@ -10,7 +10,7 @@ returns plain values; :mod:`cfgstts_ros.ros.replay` turns them into rclpy QoS.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Dict, List
+from typing import Any, List
 
 import yaml
 
