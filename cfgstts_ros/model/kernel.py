@@ -138,6 +138,16 @@ def _accel(q, v, kk, ee, eed, out, F, minv, ks, C, kt, c, b, gapdamp, qv):
         out[10 + s] += tw * minv[10 + s]
 
 
+@nb.njit(cache=True, inline="always")
+def _stage(q, v, qs, vs, acc, vsum, asum, w, hs):
+    """Accumulate an RK4 stage (weight w) and form the next stage's state at q + hs."""
+    for d in range(q.shape[0]):
+        vsum[d] += w * vs[d]
+        asum[d] += w * acc[d]
+        qs[d] = q[d] + hs * vs[d]
+        vs[d] = v[d] + hs * acc[d]
+
+
 @nb.njit(cache=True)
 def run(q, v, rig, n_out, dec, h, n_start,
         mode, zp, theta_wrap, tq0, tq1, tq_n0, tq_nr, om0, om1, om_n0, om_nr,
@@ -223,29 +233,17 @@ def run(q, v, rig, n_out, dec, h, n_start,
             _excite(t3, math.cos(t3), math.sin(t3), w3, ex, kk3, ee3, ed3)
             t3p = t3
             w3p = w3
-            _accel(q, v, kk1, ee1, ed1, acc, mesh_F, minv, ks, C, kt,
-                   c, b, gapdamp, qv)
             for d in range(na):
-                vsum[d] = v[d]
-                asum[d] = acc[d]
-                qs[d] = q[d] + hh * v[d]
-                vs[d] = v[d] + hh * acc[d]
-            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt,
-                   c, b, gapdamp, qv)
-            for d in range(na):
-                vsum[d] += 2.0 * vs[d]
-                asum[d] += 2.0 * acc[d]
-                qs[d] = q[d] + hh * vs[d]
-                vs[d] = v[d] + hh * acc[d]
-            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt,
-                   c, b, gapdamp, qv)
-            for d in range(na):
-                vsum[d] += 2.0 * vs[d]
-                asum[d] += 2.0 * acc[d]
-                qs[d] = q[d] + h * vs[d]
-                vs[d] = v[d] + h * acc[d]
-            _accel(qs, vs, kk3, ee3, ed3, acc, mesh_F, minv, ks, C, kt,
-                   c, b, gapdamp, qv)
+                vsum[d] = 0.0
+                asum[d] = 0.0
+                vs[d] = v[d]
+            _accel(q, v, kk1, ee1, ed1, acc, mesh_F, minv, ks, C, kt, c, b, gapdamp, qv)
+            _stage(q, v, qs, vs, acc, vsum, asum, 1.0, hh)
+            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt, c, b, gapdamp, qv)
+            _stage(q, v, qs, vs, acc, vsum, asum, 2.0, hh)
+            _accel(qs, vs, kk2, ee2, ed2, acc, mesh_F, minv, ks, C, kt, c, b, gapdamp, qv)
+            _stage(q, v, qs, vs, acc, vsum, asum, 2.0, h)
+            _accel(qs, vs, kk3, ee3, ed3, acc, mesh_F, minv, ks, C, kt, c, b, gapdamp, qv)
             h6 = h / 6.0
             for d in range(na):
                 q[d] += h6 * (vsum[d] + vs[d])
