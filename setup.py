@@ -36,6 +36,7 @@ setup(
             "replay = cfgstts_ros.ros.replay:main",
             "resimulate = cfgstts_ros.recording.resimulate:main",
             "mcap2rerun = cfgstts_ros.viz.mcap2rerun:main",
+            "study = cfgstts_ros.studies.__main__:main",
         ],
     },
 )

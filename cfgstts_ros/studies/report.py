@@ -1,0 +1,5 @@
+"""placeholder"""
+def add_arguments(ap):
+    pass
+def main(args, p):
+    raise NotImplementedError
