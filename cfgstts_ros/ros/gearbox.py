@@ -15,6 +15,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import json
+import os
 import sys
 import threading
 import time
@@ -348,9 +349,15 @@ def _build_simulator(v: dict):
     return mp, sim
 
 
-def main(args=None) -> int:
+def main(args=None, fast_exit: bool = True) -> int:
     """Entry point (``ros2 run cfgstts_ros gearbox``): exit 0 on Ctrl-C, SIGTERM or when
-    ``duration_s`` is reached; 2 on a bad parameter; 1 on a failure while running."""
+    ``duration_s`` is reached; 2 on a bad parameter; 1 on a failure while running.
+
+    fast_exit: once everything is released (recording finalized, Rerun closed, node
+    destroyed, context shut down), end the process with ``os._exit`` instead of
+    returning: the interpreter's teardown of numba/llvmlite alone takes 0.3-0.6 s, which
+    would break the one-second exit budget on SIGINT/SIGTERM. Pass False to get the
+    exit code back instead (embedding, tests)."""
     rclpy.init(args=args)
     node = None
     code = 0
@@ -377,11 +384,15 @@ def main(args=None) -> int:
     finally:
         if node is not None:
             stats = node.shutdown()
-            if stats:
-                node.get_logger().info(f"recording closed: {stats['path']} ({stats['bytes']} bytes, "
-                                       f"{stats['messages']} messages)")
+            if stats:   # printed: after SIGINT the context (and /rosout) is already gone
+                print(f"[gearbox] recording closed: {stats['path']} ({stats['bytes']} bytes, "
+                      f"{stats['messages']} messages)", file=sys.stderr, flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
+    if fast_exit:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     return code
 
 

@@ -152,3 +152,25 @@ def test_pause_resume_and_reset_keep_sim_time_contiguous(gearbox, ros_probe):
     events = [json.loads(m.data) for m in probe.messages(f"{NS}/events")]
     assert [e["event"] for e in events] == ["paused", "resumed", "reset"]
     assert events[0]["sim_time_ns"] <= events[1]["sim_time_ns"] <= events[2]["sim_time_ns"]
+
+
+def test_behind_real_time_is_reported_and_no_data_is_dropped(gearbox, ros_probe):
+    """At RTF 100 the node cannot keep up: WARN in /diagnostics, sim time still contiguous."""
+    probe = ros_probe()
+    cf = f"{NS}/contact_force"
+    probe.subscribe(cf, Float64MultiArray)
+    probe.subscribe("/diagnostics", DiagnosticArray)
+    node = gearbox("-p", "real_time_factor:=100.0", "-p", "chunk_period_s:=0.001")
+
+    def behind():
+        for d in probe.messages("/diagnostics"):
+            s = [x for x in d.status if x.name.endswith("simulation")][0]
+            if s.level == DiagnosticStatus.WARN and "behind real time" in s.message:
+                return {kv.key: kv.value for kv in s.values}
+        return None
+    assert probe.wait_for(lambda: behind() is not None, 30), node.output()
+    v = behind()
+    assert v["behind_real_time"] == "true" and int(v["chunk_overruns_total"]) > 0
+    assert 0 < float(v["real_time_factor_achieved"]) < 100.0
+    assert probe.count(cf) > 20
+    assert_contiguous(probe.messages(cf))
