@@ -60,6 +60,12 @@ def lease_domain_id() -> tuple[int, int]:
     raise RuntimeError(f"no free ROS domain id in {_DOMAIN_IDS[0]}..{_DOMAIN_IDS[-1]}")
 
 
+# Helpers elsewhere import the lease from here. `from conftest import ...` is fragile
+# (every test folder's conftest.py is a module named `conftest`; the last one loaded
+# wins), so this module is also registered under a name of its own:
+#     from cfgstts_test_env import lease_domain_id, node_env
+sys.modules.setdefault("cfgstts_test_env", sys.modules[__name__])
+
 # The test process itself holds one domain for its lifetime, so that even rclpy code
 # run outside the fixtures is isolated.
 _SESSION_DOMAIN, _SESSION_FD = lease_domain_id()
