@@ -6,9 +6,10 @@ Measured in one run, on this machine:
 2. the node as fast as possible (real_time_factor 0) at the rated condition, all
    outputs published, with a subscriber on ~/contact_force and /clock, in three set-ups:
    outputs only, + MCAP recording, + recording and Rerun (save). spare RTF = sim seconds
-   per wall second from the first to the last /clock; CPU = the node process's user +
-   system seconds over the same span (all its threads: loop, executor, MCAP writer,
-   Rerun) per sim second; ``ratio_to_model`` = node RTF / baseline RTF;
+   per wall second from the first to the last /clock; CPU = user + system seconds of the
+   node process (all threads: loop, executor, MCAP writer) and its children (the Rerun
+   backend process) over the same span, per sim second; ``ratio_to_model`` = node RTF /
+   baseline RTF;
 3. command latency: the node in real time (RTF 1, ramp 0, everything on); alternating
    input-torque commands; wall time from publication to the arrival of the first
    ~/operating_point (published at the end of each chunk's outputs) whose applied torque
@@ -110,6 +111,20 @@ def stop_node(proc: subprocess.Popen) -> None:
             proc.wait(5)
 
 
+def tree_cpu_s(p: psutil.Process) -> float:
+    """user + system CPU seconds of p and its live children (the Rerun backend is one)."""
+    try:
+        total = sum(p.cpu_times()[:2])
+        for ch in p.children(recursive=True):
+            try:
+                total += sum(ch.cpu_times()[:2])
+            except psutil.Error:
+                pass
+        return total
+    except psutil.Error:
+        return float("nan")
+
+
 def bench_fast(probe: Probe, name: str, extra: list[str], sim_s: float, tmp: Path) -> dict:
     """Node at RTF 0 for sim_s seconds: spare RTF and CPU per sim second."""
     from rosgraph_msgs.msg import Clock
@@ -120,14 +135,10 @@ def bench_fast(probe: Probe, name: str, extra: list[str], sim_s: float, tmp: Pat
 
     def on_clock(raw):
         c = deserialize_message(raw, Clock).clock
-        p = proc_box.get("ps")
         cpu = float("nan")
-        if p is not None:
-            try:
-                t = p.cpu_times()
-                cpu = t.user + t.system
-            except psutil.Error:
-                pass
+        n = len(clocks)
+        if n % 10 == 0 and "ps" in proc_box:   # psutil is not free: every 10th chunk
+            cpu = tree_cpu_s(proc_box["ps"])
         with probe.lock:
             clocks.append((time.perf_counter(), c.sec * 10**9 + c.nanosec, cpu))
 

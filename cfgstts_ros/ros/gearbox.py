@@ -112,10 +112,15 @@ class GearboxNode(Node):
             return k * self._ns_per_sample
         return np.rint(k * (1e9 / self.rate_hz)).astype(np.int64)
 
+    def _model_samples(self) -> int:
+        """Output samples of the simulator since its last reset (its t_s is exactly
+        that many output periods)."""
+        return int(round(self.sim.t_s * self.rate_hz))
+
     @property
     def sim_samples(self) -> int:
         """Output samples since start, across resets (sim time = this / output rate)."""
-        return self._offset_samples + self.sim._n_out
+        return self._offset_samples + self._model_samples()
 
     @property
     def sim_ns(self) -> int:
@@ -124,7 +129,7 @@ class GearboxNode(Node):
     # -- executor-thread callbacks ---------------------------------------------------
     def _on_reset(self, request, response):
         with self._lock:
-            self._offset_samples += self.sim._n_out
+            self._offset_samples += self._model_samples()
             self.sim.reset()
             at = self.sim_ns
         self._emit_event({"event": "reset", "sim_time_ns": at})
