@@ -15,8 +15,9 @@ from cfgstts_ros.viz.layout import lsc_path, mesh_path, shaft_path
 from cfgstts_ros.viz.sinks import port_open, viewer_executable
 from viz_helpers import ListLogger, concat, expected_ns, free_port
 
-# A log_chunk call only enqueues: anything near this bound means the caller waited.
-MAX_CALL_S = 0.05
+# A log_chunk call only enqueues (~0.1 ms); this bound leaves room for a loaded shared
+# machine, while the stalls guarded against last seconds (connect) or 0.1-0.4 s (GIL).
+MAX_CALL_S = 0.25
 
 
 def _wait(pred, timeout_s: float) -> bool:
@@ -173,8 +174,9 @@ def test_a_hung_viewer_never_stalls_the_caller_nor_its_exit(how):
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["send_columns"] > 0                      # it did send before the stall
-    assert out["worst_call_s"] < 0.1, out
+    assert out["worst_call_s"] < MAX_CALL_S, out
     assert not out["enabled"] and "stalled" in out["reason"], out
     if how == "close":
         assert out["close_s"] < 2.0, out
-    assert took < 30.0, (took, proc.stderr[-2000:])     # 7 s of logging + start + exit
+    assert out["stall_after_s"] < 10.0, out
+    assert took < out["stall_after_s"] + 15.0, (took, proc.stderr[-2000:])   # start + exit

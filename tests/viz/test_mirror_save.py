@@ -47,11 +47,11 @@ def saved(tmp_path_factory, sim_chunks, model_params):
     for res in sim_chunks:
         mirror.log_chunk(res)
     mirror.close()
-    return mirror, read_rrd(path)
+    return mirror, read_rrd(path), path
 
 
 def test_every_series_holds_the_chunk_values_and_sim_times_exactly(saved, sim_chunks):
-    mirror, rrd = saved
+    mirror, rrd, _ = saved
     assert mirror.disabled_reason == ""
     t_want = expected_ns(sim_chunks)
     assert np.all(np.diff(t_want) > 0) and t_want[0] > 0
@@ -66,8 +66,19 @@ def test_every_series_holds_the_chunk_values_and_sim_times_exactly(saved, sim_ch
     assert rrd.recording_id == "test-save"
 
 
+def test_close_finalizes_the_file_with_its_footer(saved):
+    import warnings
+
+    import rerun.chunk as rrc
+    _, _, path = saved
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # a footerless file warns and needs a scan
+        store = rrc.RrdReader(str(path)).store()    # needs the footer's manifest
+    assert "/meshes/left_input_upper/force" in store.summary()
+
+
 def test_one_send_columns_per_entity_per_chunk(saved, sim_chunks):
-    mirror, rrd = saved
+    mirror, rrd, _ = saved
     n = len(sim_chunks)
     for path in _expected_series(sim_chunks):
         assert rrd.chunks_per_entity["/" + path] == n, path
@@ -77,7 +88,7 @@ def test_one_send_columns_per_entity_per_chunk(saved, sim_chunks):
 
 
 def test_static_styles_name_every_series_with_its_unit(saved, sim_chunks):
-    _, rrd = saved
+    _, rrd, _ = saved
     for path in _expected_series(sim_chunks):
         comps = rrd.static["/" + path]
         names = comps.get("SeriesLines:names") or comps.get("SeriesPoints:names")
@@ -87,7 +98,7 @@ def test_static_styles_name_every_series_with_its_unit(saved, sim_chunks):
 
 
 def test_schematic_geometry_and_mesh_loads(saved, sim_chunks, model_params):
-    _, rrd = saved
+    _, rrd, _ = saved
     geo = GearboxGeometry.from_params(model_params)
     pos = np.array(rrd.static["/schematic/meshes"]["Points3D:positions"][0])
     np.testing.assert_allclose(pos, geo.mesh_points(), rtol=1e-6)
@@ -123,7 +134,7 @@ def test_schematic_geometry_and_mesh_loads(saved, sim_chunks, model_params):
 
 
 def test_blueprint_is_in_the_recording(saved):
-    _, rrd = saved
+    _, rrd, _ = saved
     by_name = {v["name"][0]: v for v in rrd.views}
     assert set(by_name) == set(VIEW_NAMES)
     assert rrd.blueprint_timeline == ["sim_time"]

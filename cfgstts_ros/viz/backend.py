@@ -1,0 +1,265 @@
+"""The mirror's backend process: owns the RecordingStream and every rerun call.
+
+Started by :class:`cfgstts_ros.viz.RerunMirror` as ``python -m cfgstts_ros.viz.backend``
+in its own session. Why a process: with a sink that no longer drains (a hung or
+starved viewer), rerun's sending calls hold the GIL for a tenth of a second or more
+at a time and its exit handler waits for the sink forever; in a process of its own
+neither can touch the simulation, and the parent can always end it.
+
+Protocol. stdin: a pickle stream: one config dict, then items (lists of
+``(group, t_ns (n,) int64, {field: (n, k) array})``), then None (finish and exit).
+End of file (the parent died) also finishes the sink, so an .rrd still gets its footer.
+stdout: one JSON object per line: ``ready``, ``busy`` (a batch send starts),
+``progress`` (counters), ``warning``, ``disabled`` (reason), ``done`` (counters).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import queue
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import rerun as rr
+
+from .blueprint import make_blueprint
+from .layout import (LSC_NAMES, MESH_NAMES, OUTPUTS, SCHEMATIC_LOADS, SCHEMATIC_MESHES,
+                     SHAFT_SIDES, SIM_TIMELINE, GearboxGeometry, GridPick, WindowMean,
+                     load_colors, lsc_path, mesh_path, output_path, shaft_path)
+from .sinks import SinkUnavailable, port_open, spawn_viewer
+from .static import log_static
+
+_MAX_BATCH_PARTS = 256   # series groups per batch (4 per chunk): bounds one batch's send time
+_EOF = object()
+
+
+def _entity(group: str, field: str, i: int) -> str:
+    if group == "meshes":
+        return mesh_path(MESH_NAMES[i], field)
+    if group == "lsc":
+        return lsc_path(LSC_NAMES[i])
+    if group == "shafts":
+        return shaft_path(SHAFT_SIDES[i], field)
+    return output_path(OUTPUTS[i], field)
+
+
+class Backend:
+    """One recording stream and its sink, fed batch by batch (see module docstring)."""
+
+    def __init__(self, cfg: dict, emit) -> None:
+        self.cfg = cfg
+        self.mode = cfg["mode"]
+        self.emit = emit
+        self.geometry: GearboxGeometry = cfg["geometry"]
+        self.f_ref = float(cfg["f_ref_N"])
+        self.window = WindowMean(int(round(1e9 / cfg["schematic_rate_hz"])), 30)
+        rate = cfg["series_rate_hz"]
+        self.thin_ns = int(round(1e9 / rate)) if rate else None
+        self.thin: dict = {}                       # (group, fields) -> GridPick
+        self.stats = {"chunks_logged": 0, "samples_logged": 0, "send_columns": 0,
+                      "batches": 0, "worker_s": 0.0}
+        self.disabled = ""
+        self.viewer = None
+        self.rec = rr.RecordingStream(cfg["application_id"], recording_id=cfg["recording_id"],
+                                      make_default=False, make_thread_default=False)
+
+    def disable(self, reason: str) -> None:
+        if not self.disabled:
+            self.disabled = reason
+            self.emit(ev="disabled", reason=reason)
+
+    def open(self) -> None:
+        """Open the sink and log the static data; a failure disables (with the reason)."""
+        blueprint = make_blueprint(self.cfg["plot_window_s"])
+        try:
+            if self.mode == "save":
+                self.rec.save(self.cfg["rrd_path"], default_blueprint=blueprint)
+            else:
+                host, port = self.cfg["host"], self.cfg["port"]
+                if self.mode == "spawn":
+                    self.viewer = spawn_viewer(port, timeout_s=self.cfg["connect_timeout_s"])
+                # rerun's own connect blocks ~5 s and then back-pressures every send
+                # when nobody listens: probe first, and fail fast with a clear reason.
+                if not port_open(host, port, timeout_s=1.0):
+                    raise SinkUnavailable(f"no Rerun viewer or server listens at "
+                                          f"{self.cfg['url']}")
+                self.rec.connect_grpc(self.cfg["url"], default_blueprint=blueprint)
+            log_static(self.rec, self.geometry, self.cfg["params"], self.f_ref,
+                       f"cfgstts_ros gearbox ({self.mode})")
+        except SinkUnavailable as exc:
+            self.disable(str(exc))
+        except Exception as exc:  # unwritable file, bad path, ...
+            where = f"cannot write {self.cfg['rrd_path']}: " if self.mode == "save" else ""
+            self.disable(f"{where}{type(exc).__name__}: {exc}")
+
+    def check_alive(self) -> None:
+        """Live modes: a viewer process that exited, or a port that closed, disables."""
+        if self.viewer is not None and self.viewer.poll() is not None:
+            self.disable(f"the Rerun viewer exited (code {self.viewer.returncode})")
+        elif not port_open(self.cfg["host"], self.cfg["port"], timeout_s=0.5):
+            self.disable(f"the Rerun viewer at {self.cfg['url']} went away")
+
+    def send_batch(self, parts: list) -> None:
+        """Concatenate parts per group (runs of equal fields) and send them."""
+        t0 = time.monotonic()
+        self.emit(ev="busy")
+        try:
+            runs: list = []
+            for group, t_ns, fields in parts:
+                keys = tuple(k for k, v in fields.items() if v is not None)
+                if not keys or len(t_ns) == 0:
+                    continue
+                for run in runs:
+                    if run[0] == group and run[1] == keys:
+                        run[2].append(t_ns)
+                        run[3].append(fields)
+                        break
+                else:
+                    runs.append((group, keys, [t_ns], [fields]))
+            for group, keys, ts, fs in runs:
+                data = {k: np.concatenate([np.asarray(f[k]) for f in fs]) for k in keys}
+                self.send_group(group, np.concatenate(ts).astype(np.int64), data)
+            self.stats["batches"] += 1
+        except Exception as exc:
+            self.disable(f"logging failed: {type(exc).__name__}: {exc}")
+        self.stats["worker_s"] += time.monotonic() - t0
+        self.emit(ev="progress", **self.stats)
+
+    def send_group(self, group: str, t_ns: np.ndarray, data: dict) -> None:
+        """One send_columns per entity of the group (thinned if series_rate_hz)."""
+        if group == "meshes":
+            if "force" in data:
+                f = np.asarray(data["force"], dtype=np.float64)
+                state = data.get("contact_state")
+                contact = (np.abs(np.asarray(state, dtype=np.float64)) if state is not None
+                           else (f != 0.0).astype(np.float64))
+                self.send_schematic(*self.window.push(t_ns, np.hstack([f, np.abs(f), contact])))
+            self.stats["samples_logged"] += len(t_ns) if "force" in data else 0
+        if self.thin_ns is not None:
+            keep = self.thin.setdefault((group, tuple(data)), GridPick(self.thin_ns)).select(t_ns)
+            t_ns = t_ns[keep]
+            data = {k: np.asarray(v)[keep] for k, v in data.items()}
+            if len(t_ns) == 0:
+                return
+        index = [rr.TimeColumn(SIM_TIMELINE, duration=t_ns.astype("timedelta64[ns]"))]
+        for field, arr in data.items():
+            arr = np.asarray(arr, dtype=np.float64)
+            for i in range(arr.shape[1]):
+                self.rec.send_columns(_entity(group, field, i), indexes=index,
+                                      columns=rr.Scalars.columns(
+                                          scalars=np.ascontiguousarray(arr[:, i])))
+                self.stats["send_columns"] += 1
+
+    def send_schematic(self, t_ns: np.ndarray, means: np.ndarray) -> None:
+        """Mesh loads of m windows -> point radii/colours and load arrows, 10 per window."""
+        m = len(t_ns)
+        if m == 0:
+            return
+        f_mean, f_abs, contact = means[:, :10], means[:, 10:20], means[:, 20:30]
+        frac = f_abs / self.f_ref
+        colors = load_colors(frac, contact > 0.0).reshape(m * 10, 4)
+        radii = (0.004 + 0.012 * np.clip(frac, 0.0, 1.5)).reshape(m * 10).astype(np.float32)
+        vectors = f_mean[:, :, None] * (0.12 / self.f_ref) * \
+            self.geometry.mesh_axial_direction()[None]   # 0.12 m at the reference force
+        index = [rr.TimeColumn(SIM_TIMELINE, duration=t_ns.astype("timedelta64[ns]"))]
+        self.rec.send_columns(SCHEMATIC_MESHES, indexes=index, columns=rr.Points3D.columns(
+            radii=radii, colors=colors).partition([10] * m))
+        self.rec.send_columns(SCHEMATIC_LOADS, indexes=index, columns=rr.Arrows3D.columns(
+            vectors=vectors.reshape(m * 10, 3), colors=colors).partition([10] * m))
+        self.stats["send_columns"] += 2
+
+    def run(self, items: queue.Queue) -> None:
+        """Batch items until None/EOF, probing live sinks; then finish the sink."""
+        pending: list = []
+        deadline = 0.0
+        last_probe = time.monotonic()
+        batch_wall_s, probe_s = self.cfg["batch_wall_s"], self.cfg["probe_period_s"]
+        while True:
+            wait = max(0.0, deadline - time.monotonic()) if pending else probe_s
+            try:
+                item = items.get(timeout=wait)
+            except queue.Empty:
+                item = None
+            if item is _EOF:
+                break
+            if item is not None and not self.disabled:
+                if not pending:
+                    deadline = time.monotonic() + batch_wall_s
+                pending.extend(item)
+                self.stats["chunks_logged"] += 1
+            if pending and (time.monotonic() >= deadline or batch_wall_s == 0.0
+                            or len(pending) >= _MAX_BATCH_PARTS):
+                if not self.disabled:
+                    self.send_batch(pending)
+                pending = []
+            if self.mode != "save" and not self.disabled and \
+                    time.monotonic() - last_probe >= probe_s:
+                last_probe = time.monotonic()
+                self.check_alive()
+        if pending and not self.disabled:
+            self.send_batch(pending)
+        self.finish()
+
+    def finish(self) -> None:
+        self.emit(ev="busy")   # the final flush can block on a sink that does not drain
+        if not self.disabled:
+            try:
+                self.send_schematic(*self.window.flush())
+                self.rec.flush(timeout_sec=5.0)
+            except Exception as exc:
+                self.emit(ev="warning", msg=f"final flush failed: {exc}")
+        elif self.mode != "save":
+            return  # the server is gone: disconnecting would wait for a reconnection
+        try:
+            self.rec.disconnect()   # a file sink writes its footer here
+        except Exception as exc:
+            self.emit(ev="warning", msg=f"closing the sink failed: {exc}")
+
+
+def main() -> None:
+    """Entry point of the backend process (see module docstring)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides when we stop
+    out = sys.stdout
+    lock = threading.Lock()
+
+    def emit(**event) -> None:
+        with lock:
+            try:
+                out.write(json.dumps(event) + "\n")
+                out.flush()
+            except (OSError, ValueError):
+                pass   # the parent is gone: nobody to tell
+
+    stdin = sys.stdin.buffer
+    cfg = pickle.load(stdin)
+    backend = Backend(cfg, emit)
+    items: queue.Queue = queue.Queue(maxsize=64)   # a stuck sender stops reading stdin
+
+    def read() -> None:
+        try:
+            while True:
+                obj = pickle.load(stdin)
+                if obj is None:
+                    break
+                items.put(obj)
+        except (EOFError, OSError, pickle.UnpicklingError):
+            pass   # parent gone: finish with what we have
+        items.put(_EOF)
+
+    threading.Thread(target=read, name="rerun-backend-stdin", daemon=True).start()
+    backend.open()
+    emit(ev="ready")
+    backend.run(items)
+    emit(ev="done", **backend.stats)
+    out.flush()
+    # Skip interpreter teardown: rerun's exit handler would wait on a dead sink.
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    main()
