@@ -127,3 +127,17 @@ def test_loopback_urls_parse():
     assert parse_loopback_url("rerun+http://127.0.0.1:9999/proxy") == ("127.0.0.1", 9999)
     assert parse_loopback_url("rerun+http://localhost/proxy") == ("localhost", 9876)
     assert parse_loopback_url("rerun+http://[::1]:1234/proxy") == ("::1", 1234)
+
+
+def test_the_mirror_api_does_not_import_rerun_into_the_callers_process():
+    import subprocess
+    import sys
+
+    from viz_helpers import REPO
+    code = ("import sys; from cfgstts_ros.viz import RerunMirror; "
+            "m = RerunMirror('off'); m.close(); "
+            "print(sorted(k for k in sys.modules if k.split('.')[0] in ('rerun', 'rerun_bindings')))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
