@@ -1,0 +1,44 @@
+"""``python -m cfgstts_ros.scenarios``: see :mod:`cfgstts_ros.scenarios.batch`.
+
+    python -m cfgstts_ros.scenarios run config/scenarios/*.yaml -o recordings/dataset/
+    python -m cfgstts_ros.scenarios check config/scenarios/*.yaml
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from cfgstts_ros.health.scenario import ScenarioError, load_scenario
+from cfgstts_ros.scenarios.batch import run
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cfgstts_ros.scenarios",
+                                 description="Run health-monitoring scenarios offline.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="simulate scenarios, one MCAP each")
+    r.add_argument("files", nargs="+", help="scenario YAML files")
+    r.add_argument("-o", "--output", default="recordings/dataset", help="output folder")
+    r.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the number of cores)")
+    c = sub.add_parser("check", help="validate scenario files only")
+    c.add_argument("files", nargs="+")
+    a = ap.parse_args(argv)
+    if a.cmd == "check":
+        for f in a.files:
+            try:
+                sc = load_scenario(f)
+            except ScenarioError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
+            print(f"ok {f}: {sc.name}, {sc.duration_s:g} s, {len(sc.fault_specs)} fault(s)")
+        return 0
+    if a.jobs < 1:
+        print(f"error: --jobs: got {a.jobs}, allowed: >= 1", file=sys.stderr)
+        return 2
+    return run(a.files, a.output, a.jobs)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
