@@ -205,7 +205,19 @@ def run_steady(p: ModelParams, speed_rpm: float, *, samples_per_cycle: int = 20,
             raise StudyError(f"{name}: got {v!r}, allowed: integer >= 1")
     if max_cycles < min_cycles:
         raise StudyError(f"max_cycles ({max_cycles}) must be >= min_cycles ({min_cycles})")
-    sim = synchronous_simulator(p, speed_rpm, samples_per_cycle, stability_limit_s, **sim_kw)
+    start_note = "static equilibrium"
+    try:
+        sim = synchronous_simulator(p, speed_rpm, samples_per_cycle, stability_limit_s,
+                                    **sim_kw)
+    except ModelError as e:
+        if "static solution" not in str(e) or p.mesh.backlash_half_m == 0:
+            raise
+        # The active-set static solve can cycle with wide backlash: start from the
+        # backlash-free equilibrium instead and apply the backlash from the first step.
+        sim = synchronous_simulator(p.replace({"mesh": {"backlash_half_m": 0.0}}),
+                                    speed_rpm, samples_per_cycle, stability_limit_s, **sim_kw)
+        condition = {"backlash": np.full(10, p.mesh.backlash_half_m), **(condition or {})}
+        start_note = "backlash-free static equilibrium (the static solve did not settle)"
     if condition:
         sim.set_condition(**condition)
     tm = 1.0 / mesh_frequency_hz(p, speed_rpm)
@@ -236,7 +248,8 @@ def run_steady(p: ModelParams, speed_rpm: float, *, samples_per_cycle: int = 20,
     if sim.status is not SimStatus.RUNNING:
         return SteadyState(speed_rpm, n_s, None, False, done, res, rec, blown_up=True)
     return SteadyState(speed_rpm, n_s, period, settled, done, res, rec,
-                       info={"dt_s": sim.dt_s, "decimation": sim.decimation})
+                       info={"dt_s": sim.dt_s, "decimation": sim.decimation,
+                             "start": start_note})
 
 
 # -- output helpers ----------------------------------------------------------------------

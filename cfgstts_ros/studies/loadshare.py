@@ -85,10 +85,10 @@ def plot_period_lsc(cases, path, speed_rpm: float, zp, title: str,
 def draw_period_lsc(ax, cases, speed_rpm: float, zp: int, paper_peaks=None,
                     color0: int = 0) -> None:
     tm_ms = 1e3 * 60.0 / (speed_rpm * zp)
-    nmax = max(st.period_cycles or 1 for _, st in cases)
+    nmax = min(4, max(st.period_cycles or 1 for _, st in cases))
     for k, (label, st) in enumerate(cases, start=color0):
         rec = st.record
-        ncyc = st.period_cycles or 1
+        ncyc = nmax
         # start the plotted period at a mesh-cycle boundary of the record
         frac = rec.mesh_phase_rad / (2 * np.pi)
         start = int(np.argmin(frac[:st.samples_per_cycle]))

@@ -38,7 +38,7 @@ class SweepResult:
     std_dte_m: np.ndarray           # (n, 10) RMS of its fluctuation about the mean
     period_cycles: np.ndarray       # (n,) 0 where not periodic by the cap
     transient_cycles: np.ndarray    # (n,)
-    gap_fraction: np.ndarray        # (n,) share of mesh-samples in the gap or on the back flank
+    gap_fraction: np.ndarray        # (n,) share of mesh-samples in the backlash gap
     max_force_N: np.ndarray         # (n,)
     peaks_rpm: np.ndarray           # speeds of the RMS peaks found, by prominence
     critical_rpm: np.ndarray        # the model's own critical speeds (distinct modes)
@@ -61,7 +61,7 @@ def _job(args):
         return rpm, nan, nan, 0, st.transient_cycles, np.nan, np.nan
     return (rpm, np.sqrt(np.mean(d ** 2, axis=0)), np.std(d, axis=0),
             st.period_cycles or 0, st.transient_cycles,
-            float(np.mean(st.record.contact_state != 1)),
+            float(np.mean(st.record.contact_state == 0)),
             float(np.abs(st.record.contact_force_N).max()))
 
 
