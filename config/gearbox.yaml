@@ -20,7 +20,9 @@ gearbox:
     monitor_rate_hz: 200.0        # ~/mesh_state
     diagnostics_period_s: 1.0
     status_period_s: 1.0
-    scenario: ""
+    scenario: ""                  # health-bench scenario YAML (docs/HEALTH.md)
+    sensors: true                 # ~/sensors/accel, tacho, torque
+    sensor_rate_hz: 20000.0       # without a scenario; output rate / a whole number
     # command limits (also used by re-simulation to re-validate recorded commands)
     cmd_max_input_torque_Nm: 10000.0
     cmd_max_load_torque_Nm: 100000.0

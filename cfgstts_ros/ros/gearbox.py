@@ -54,6 +54,15 @@ class GearboxNode(Node):
             self.values = prm.declare(self)
         except prm.ParamError as exc:
             raise StartupError(str(exc)) from None
+        # -- health bench (cfgstts_ros.ros.health_io): the scenario sets model/initial --
+        from cfgstts_ros.ros import health_io
+        try:
+            self.scenario = health_io.load_node_scenario(self.values)
+            if self.scenario is not None:
+                prm.validate(self.values)
+        except (health_io.HealthSetupError, prm.ParamError) as exc:
+            raise StartupError(str(exc)) from None
+        # -- end health bench --
         v = self.values
         self._model_params, self.sim = _build_simulator(v)
         self.sim.step(0.0)  # compile / load the numba kernel now, not in the first chunk
@@ -80,6 +89,13 @@ class GearboxNode(Node):
                 mtype, name, lambda m, k=kind: self._pending.append((k, m, time.time_ns())),
                 DEFAULT_QOS)
             self.sink.add_command_channel("cmd_" + kind, sub.topic_name, mtype, DEFAULT_QOS)
+        # -- health bench: faults, scenario driver, virtual sensors --
+        try:
+            self.health = health_io.HealthIO(self, v, self.sim, self.sink, self.scenario)
+        except health_io.HealthSetupError as exc:
+            self.sink.close()
+            raise StartupError(str(exc)) from None
+        # -- end health bench --
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -243,6 +259,7 @@ class GearboxNode(Node):
         with self._lock:
             start_ns = self.sim_ns
             self._apply_commands(start_ns)
+            self.health.before_chunk(chunk_s, start_ns)   # health bench: scenario, faults
             k0 = self.sim_samples
             res = self.sim.step(chunk_s)
             offset = self._offset_samples
@@ -257,6 +274,7 @@ class GearboxNode(Node):
             end_ns = int(self.samples_to_ns(gk[-1]))
             self.sink.publish_chunk(res, self.labels, end_ns, mon, self.samples_to_ns(gk[mon]),
                                     self.mesh_names)
+            self.health.after_chunk(res, end_ns)           # health bench: virtual sensors
         summary = summarize(res, n / self.rate_hz)
         busy = time.perf_counter() - t0
         for w in (self.diag_window, self.status_window):

@@ -159,6 +159,19 @@ class OutputSink:
         if self.recorder is not None and self._selected(topic):
             self._channels[key] = self.recorder.add_channel(topic, type_name(msg_type), qos_yaml(qos))
 
+    # -- extra outputs (health bench, cfgstts_ros.ros.health_io) ----------------------
+    def add_output(self, key: str, name: str, msg_type, qos: QoSProfile) -> None:
+        """Create a publisher for an extra output and record it like the others."""
+        pub = self._node.create_publisher(msg_type, name, qos)
+        self.pubs[key], self._qos[key] = pub, qos
+        if self.recorder is not None and self._selected(pub.topic_name):
+            self._channels[key] = self.recorder.add_channel(
+                pub.topic_name, type_name(msg_type), qos_yaml(qos))
+
+    def emit_raw(self, key: str, data: bytes, sim_ns: int) -> None:
+        """Publish serialized bytes on an output's topic and record them (sim time, ns)."""
+        self._emit_raw(key, data, sim_ns)
+
     def _open_rerun(self, values: dict, rrd_path: str, model_params) -> None:
         try:
             from cfgstts_ros.viz import RerunMirror

@@ -95,7 +95,11 @@ SPECS: tuple[Spec, ...] = (
     Spec("diagnostics_period_s", 1.0, "wall-clock period of /diagnostics", "s", 0.1, 60.0),
     Spec("status_period_s", 1.0, "wall-clock period of the console status line; 0 = off", "s",
          0.0, 3600.0),
-    Spec("scenario", "", "timed command scenario file (not supported yet: must be empty)"),
+    Spec("scenario", "", "health-bench scenario YAML (set-point timeline, faults, sensors; "
+         "its model/initial sections set the simulator); empty = none"),
+    Spec("sensors", True, "publish the virtual sensors (~/sensors/accel, tacho, torque)"),
+    Spec("sensor_rate_hz", 20000.0, "virtual sensor sample rate without a scenario (output "
+         "rate / a whole number)", "Hz", 1.0, 1e6),
     # -- command limits (recorded: re-simulation re-validates with them) -------------
     Spec("cmd_max_input_torque_Nm", 10000.0, "largest |torque| accepted on an input shaft",
          "N·m", 1.0, 1e6),
@@ -223,8 +227,11 @@ def validate(values: dict[str, Any]) -> None:
                       ("load_torque_Nm", "cmd_max_load_torque_Nm")):
         if any(abs(x) > values[lim] for x in values[name]):
             raise _bad(name, values[name], f"|each| <= {lim} = {values[lim]:g} N·m")
-    if values["scenario"]:
-        raise _bad("scenario", values["scenario"], "'' (scenario files are not supported yet)")
+    if values["sensors"]:
+        dec = rate / values["sensor_rate_hz"]
+        if dec < 1 or abs(dec - round(dec)) > 1e-9 * dec:
+            raise _bad("sensor_rate_hz", values["sensor_rate_hz"],
+                       f"output_rate_hz = {rate:g} Hz divided by a whole number")
     topics = values["record_topics"]
     if not topics or any(not t for t in topics):
         raise _bad("record_topics", topics, "['all'] or a list of non-empty topic names")

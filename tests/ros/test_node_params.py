@@ -74,7 +74,7 @@ def test_read_only_parameter_cannot_be_changed_at_run_time(make_node):
     ({"rerun_url": "rerun+http://192.168.1.5:9876/proxy"}, ["'rerun_url'", "loopback"]),
     ({"rerun": "cloud"}, ["'rerun'", "'cloud'", "'off', 'save', 'spawn', 'connect'"]),
     ({"record_topics": ["dte", ""]}, ["'record_topics'", "non-empty"]),
-    ({"scenario": "x.yaml"}, ["'scenario'", "not supported"]),
+    ({"sensor_rate_hz": 3000.0}, ["'sensor_rate_hz'", "3000.0", "divided by a whole number"]),
     ({"chunk_perod_s": 0.02}, ["unknown parameter", "chunk_perod_s"]),
 ])
 def test_bad_value_names_parameter_value_and_allowed(make_node, overrides, needles):
