@@ -1,8 +1,9 @@
-"""Child process of test_mirror_save: a save-mode mirror of a real run, then SIGKILL.
+"""Child process of test_mirror_save: a save-mode mirror of a real run, then SIGKILL
+of this process (not of the mirror's backend).
 
 argv: RRD_PATH NPZ_PATH. Logs 40 chunks of 20 ms at about real time, writes what it
-logged (sim time ns, left_input_upper force) to NPZ_PATH, prints "ready" and sleeps
-until the parent kills it with SIGKILL.
+logged (sim time ns, left_input_upper force) to NPZ_PATH, waits until the backend has
+taken every chunk, prints "ready" and sleeps until the parent kills it with SIGKILL.
 """
 
 import sys
@@ -23,6 +24,8 @@ for _ in range(40):
     f.append(res.contact_force_N[:, 0])
     time.sleep(0.02)
 np.savez(sys.argv[2], t_ns=np.concatenate(t), force=np.concatenate(f))
-time.sleep(1.5)                      # let the file sink write what it has
+deadline = time.monotonic() + 30        # until the backend has taken every chunk
+while mirror.stats()["chunks_logged"] < 40 and time.monotonic() < deadline:
+    time.sleep(0.02)
 print("ready", flush=True)
 time.sleep(60)

@@ -230,19 +230,23 @@ def test_bad_arguments_are_named(kwargs, match):
         RerunMirror(**kwargs)
 
 
-def test_a_killed_writer_leaves_a_readable_prefix(tmp_path):
-    """SIGKILL: no footer, but read_rrd (rerun's reader, whole-file scan) still gets a
-    gap-free prefix of what was logged, with its static data and blueprint."""
+def test_a_killed_node_still_gets_a_complete_rrd(tmp_path):
+    """SIGKILL of the mirror's process once the backend has every chunk (it keeps up
+    in a running node; chunks still queued in the killed process are lost): the
+    backend sees its stdin close, sends its pending batch and writes the footer."""
     import signal
     import subprocess
     import sys
     import time
+    import warnings
+
+    import rerun.chunk as rrc
 
     from viz_helpers import REPO
     rrd_path, npz = tmp_path / "killed.rrd", tmp_path / "logged.npz"
     proc = subprocess.Popen([sys.executable, str(REPO / "tests" / "viz" / "save_child.py"),
                              str(rrd_path), str(npz)], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
+                            stderr=open(tmp_path / "child.err", "w"), text=True)
     try:
         deadline = time.monotonic() + 60
         line = ""
@@ -257,10 +261,22 @@ def test_a_killed_writer_leaves_a_readable_prefix(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(10)
+
+    def footer() -> bool:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                rrc.RrdReader(str(rrd_path)).store()
+                return True
+            except (RuntimeError, ValueError):   # no footer yet / no file yet
+                return False
+    deadline = time.monotonic() + 20
+    while not footer() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert footer(), (tmp_path / "child.err").read_text()[-3000:]
     logged = np.load(npz)
     rrd = read_rrd(rrd_path)
     t, force = rrd.scalars(mesh_path("left_input_upper", "force"))
-    assert 0 < len(t) <= len(logged["t_ns"])
-    np.testing.assert_array_equal(t, logged["t_ns"][: len(t)])
-    np.testing.assert_array_equal(force, logged["force"][: len(t)])
+    np.testing.assert_array_equal(t, logged["t_ns"])
+    np.testing.assert_array_equal(force, logged["force"])
     assert "/schematic/meshes" in rrd.static and len(rrd.views) == len(VIEW_NAMES)
