@@ -95,3 +95,25 @@ def test_health_node_refuses_a_bad_scenario_naming_the_field(gearbox, tmp_path):
     assert node.wait(60) == 2, node.output()
     out = node.output()
     assert "'scenario'" in out and "bad.yaml" in out and "speed[1].t_s" in out and "backwards" in out
+
+
+def test_health_monitor_example_reports_indicators_of_a_cracked_pinion(gearbox, ros_probe, tmp_path):
+    (tmp_path / "crack.yaml").write_text(
+        "name: crack\nduration_s: 4.0\nsensors: {seed: 1, accelerometers: {gears: [left_input], "
+        "gain: 1.0e-2, noise_m_s2: 1.0}}\n"
+        "faults: [{type: root_crack, gear: left_input, tooth: 3}]\n")
+    probe = ros_probe()
+    topic = "/monitor_example/indicators"
+    probe.subscribe(topic, String)
+    import sys
+    mon = gearbox("-p", "window_s:=1.0", "-p", "period_s:=0.5",
+                  cmd=[sys.executable, "-m", "cfgstts_ros.ros.monitor_example"])
+    node = gearbox("-p", f"scenario:={tmp_path / 'crack.yaml'}", "-p", "real_time_factor:=1.0")
+    assert probe.wait_for(lambda: probe.count(topic) >= 2, 60), node.output() + mon.output()
+    rep = json.loads(probe.messages(topic)[-1].data)
+    assert rep["channel"] == "left_input.x" and rep["gear"] == "left_input"
+    assert abs(rep["pinion_hz"] - 7600 / 60) < 0.5
+    # the crack's sidebands at the pinion's rotation frequency (healthy: ~1e-4, test_health_scenario)
+    assert rep["sideband_energy_ratio"] > 0.01, rep
+    for k in ("rms", "kurtosis", "fm4"):
+        assert np.isfinite(rep[k])
