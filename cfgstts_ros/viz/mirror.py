@@ -214,10 +214,7 @@ class RerunMirror:
         _OPEN.discard(self)
         if self._proc is None:
             return
-        try:
-            self._queue.put(_STOP, timeout=0.0 if self._stalled() else min(timeout_s, 1.0))
-        except queue.Full:
-            pass
+        self._put_stop(timeout_s)
         deadline = time.monotonic() + timeout_s
         while self._proc.poll() is None and time.monotonic() < deadline and not self._stalled():
             time.sleep(0.02)
@@ -229,6 +226,23 @@ class RerunMirror:
                                          f"{timeout_s:g} s")
             self._warn(f"Rerun mirror ({self.mode}): backend killed ({self._disabled_reason})")
         self._reader.join(2.0)
+
+    def _put_stop(self, timeout_s: float) -> None:
+        """Queue the end marker behind the data (lossless: wait for room; otherwise
+        make room by dropping the oldest chunk, since the writer may be blocked)."""
+        try:
+            if self._lossless:
+                self._queue.put(_STOP, timeout=timeout_s)
+                return
+            while True:
+                try:
+                    self._queue.put_nowait(_STOP)
+                    return
+                except queue.Full:
+                    self._queue.get_nowait()
+                    self._stats["chunks_dropped"] += 1
+        except (queue.Full, queue.Empty):
+            pass
 
     def __enter__(self) -> "RerunMirror":
         return self

@@ -280,3 +280,27 @@ def test_a_killed_node_still_gets_a_complete_rrd(tmp_path):
     np.testing.assert_array_equal(t, logged["t_ns"])
     np.testing.assert_array_equal(force, logged["force"])
     assert "/schematic/meshes" in rrd.static and len(rrd.views) == len(VIEW_NAMES)
+
+
+def test_a_full_queue_drops_whole_chunks_counts_and_says_so(tmp_path, sim_chunks):
+    """queue_chunks=1 and a burst of chunks: the caller never waits, the chunks that
+    find the queue full are dropped whole and counted; what arrives is complete."""
+    import time
+    log = ListLogger()
+    path = tmp_path / "drops.rrd"
+    m = RerunMirror(mode="save", rrd_path=path, queue_chunks=1, logger=log)
+    m.log_chunk(sim_chunks[0])
+    deadline = time.monotonic() + 30
+    while m.stats()["chunks_logged"] < 1 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    for res in sim_chunks[1:]:          # far faster than one pickle + pipe write each
+        m.log_chunk(res)
+    m.close()
+    st = m.stats()
+    assert st["chunks_dropped"] >= 1 and "dropped" in log.text()
+    assert st["chunks_logged"] + st["chunks_dropped"] == len(sim_chunks)
+    t, force = read_rrd(path).scalars(mesh_path("right_idler_lower", "force"))
+    kept = [c for c in sim_chunks if np.isin(np.rint(c.t_s * 1e9).astype(np.int64), t).any()]
+    assert len(kept) == st["chunks_logged"]
+    np.testing.assert_array_equal(t, expected_ns(kept))
+    np.testing.assert_array_equal(force, concat(kept, "contact_force_N")[:, 8])
