@@ -224,7 +224,9 @@ def build_condition(healthy: Mapping[str, np.ndarray], teeth: ToothMap,
 
     healthy: ``Simulator.healthy_condition()``; active: (fault, severity 0..1) pairs.
     Returns every condition key (pass as ``sim.set_condition(**cond)``). Severity 0
-    leaves each array bit-identical to the healthy one.
+    leaves each array bit-identical to the healthy one; tooth-window and TE-sinusoid
+    rows without effect (severity 0, or a zero magnitude) are left out, since every row
+    costs the kernel time at every step.
     """
     c = {k: np.array(v, float, copy=True) for k, v in healthy.items()}
     tooth_rows = [c["tooth_faults"]] if c["tooth_faults"].size else []
@@ -232,6 +234,8 @@ def build_condition(healthy: Mapping[str, np.ndarray], teeth: ToothMap,
     for f, s in active:
         p = f.params
         if f.type in TOOTH_TYPES:
+            if s * p["stiffness_loss"] == 0.0 and s * p["te_add_m"] == 0.0:
+                continue          # no effect: keep the kernel's row loop short
             for i in teeth.meshes(f.gear):
                 period, offset = teeth.tooth_window(f.gear, f.tooth, i)
                 tooth_rows.append(np.array([[i, period, offset, p["width_cycles"],
@@ -243,6 +247,8 @@ def build_condition(healthy: Mapping[str, np.ndarray], teeth: ToothMap,
             for h, amp in enumerate(p["harmonics_m"], start=2):
                 # the n-th mesh harmonic is a sinusoid of period 1/n mesh cycle, in phase
                 # with the first (cos at whole cycles)
+                if s * amp == 0.0:
+                    continue
                 sin_rows.append(np.array([[i, 1.0 / h, s * amp, 0.0] for i in m]))
         elif f.type == "backlash_growth":
             c["backlash"][list(f.meshes)] += s * p["growth_m"]
@@ -252,6 +258,8 @@ def build_condition(healthy: Mapping[str, np.ndarray], teeth: ToothMap,
         elif f.type == "shaft_stiffness_loss":
             c["shaft_kt"][f.shaft] *= 1.0 - s * p["stiffness_loss"]
         elif f.type == "eccentricity":
+            if s * p["runout_m"] == 0.0:
+                continue
             z = teeth.teeth(f.gear)
             ang = math.radians(p["angle_deg"])
             for i in teeth.meshes(f.gear):

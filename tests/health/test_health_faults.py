@@ -202,3 +202,18 @@ def test_health_bad_fault_specs_are_refused_with_named_reason(params, spec, word
         parse_fault(spec, teeth)
     for w in words:
         assert w in str(e.value), (w, str(e.value))
+
+
+def test_health_severity_zero_gives_the_healthy_condition_arrays(params):
+    sim = Simulator(params)
+    teeth = ToothMap.from_simulator(sim)
+    healthy = sim.healthy_condition()
+    cond = build_condition(healthy, teeth, [(parse_fault(s, teeth), 0.0) for s in ALL_TYPES])
+    assert cond["tooth_faults"].shape == (0, 6) and cond["te_sinusoids"].shape == (0, 4)
+    for k, v in healthy.items():
+        assert np.array_equal(cond[k], v), k
+    # and at severity 1 every type leaves its mark somewhere in the condition
+    for spec in ALL_TYPES:
+        c = build_condition(healthy, teeth, [(parse_fault(spec, teeth), 1.0)])
+        assert any(c[k].shape != v.shape or not np.array_equal(c[k], v)
+                   for k, v in healthy.items()), spec["type"]

@@ -1,0 +1,84 @@
+"""Benchmark: the health bench's cost on the simulator's spare real-time factor.
+
+Spare real-time factor here = sim seconds per wall second when running as fast as
+possible (what a real-time node has to spare), measured in this run for:
+
+- ``healthy_no_sensors``: the scenario's timeline on a healthy gearbox, sensors off
+  (the baseline: the plain node loop of 20 ms chunks);
+- ``faults_and_sensors``: the same timeline with eight faults of every type (three
+  tooth faults on three gears, wear on all meshes, backlash growth, bearing and shaft
+  stiffness loss, eccentricity) and every sensor on (21 accelerometer channels through
+  a resonance, anti-aliasing-free 20 kHz, seeded noise and quantization; 4 encoders;
+  2 torque sensors);
+- ``faults_only`` and ``sensors_only`` to split the cost.
+
+Runs are interleaved and repeated; the best of the repeats is kept. The last line is one
+JSON object with the ratios to the baseline.
+
+    PYTHONPATH=. .venv/bin/python bench/bench_health.py [--sim-s 2.0] [--repeats 3]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from cfgstts_ros.health import scenario_from_dict
+from cfgstts_ros.health.run import build_simulator, run_scenario
+
+FAULTS = [
+    {"type": "root_crack", "gear": "left_input", "tooth": 3},
+    {"type": "spall", "gear": "upper_face_gear", "tooth": 40},
+    {"type": "broken_tooth", "gear": "tail", "tooth": 7},
+    {"type": "wear", "meshes": "all", "severity": 0.5},
+    {"type": "backlash_growth", "meshes": ["left_idler_upper"], "severity": 0.5},
+    {"type": "bearing_stiffness_loss", "gear": "right_idler", "severity": 0.5},
+    {"type": "shaft_stiffness_loss", "shaft": "right_input_shaft", "severity": 0.3},
+    {"type": "eccentricity", "gear": "lower_face_gear", "severity": 0.5},
+]
+SENSORS = {"seed": 1, "rate_hz": 20000.0,
+           "accelerometers": {"gears": "all", "gain": 1e-2, "resonance_hz": 6000.0,
+                              "noise_m_s2": 1.0, "quantization_m_s2": 0.01},
+           "tachometers": {"members": ["left_input_shaft", "right_input_shaft",
+                                       "upper_face_gear", "tail"], "counts_per_rev": 4096},
+           "torque": {"noise_Nm": 1.0, "quantization_Nm": 0.1}}
+
+
+def measure(sim_s: float, faults: bool, sensors: bool) -> float:
+    sc = scenario_from_dict({"duration_s": sim_s, "chunk_s": 0.02, "sensors": SENSORS,
+                             "faults": FAULTS if faults else []})
+    sim = build_simulator(sc)
+    sim.step(0.0)                          # kernel loaded before the clock starts
+    t0 = time.perf_counter()
+    n = 0
+    for out in run_scenario(sc, sim=sim, sensors=sensors, faults=faults):
+        n += len(out.result)
+    wall = time.perf_counter() - t0
+    assert abs(n / sim.output_rate_hz - sim_s) < 1e-9 and sim.status.name == "RUNNING"
+    return sim_s / wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sim-s", type=float, default=2.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    cases = {"healthy_no_sensors": (False, False), "faults_only": (True, False),
+             "sensors_only": (False, True), "faults_and_sensors": (True, True)}
+    measure(0.1, True, True)               # warm-up: numba cache, scipy imports
+    best = {k: 0.0 for k in cases}
+    for _ in range(a.repeats):
+        for k, (f, s) in cases.items():
+            best[k] = max(best[k], measure(a.sim_s, f, s))
+    base = best["healthy_no_sensors"]
+    for k, v in best.items():
+        print(f"{k:20s} {v:6.2f} x real time   ratio to healthy/no sensors {v / base:.3f}")
+    print(json.dumps({"bench": "health", "sim_s": a.sim_s, "repeats": a.repeats,
+                      "spare_rtf": {k: round(v, 3) for k, v in best.items()},
+                      "ratio_faults_and_sensors": round(best["faults_and_sensors"] / base, 3),
+                      "ratio_faults_only": round(best["faults_only"] / base, 3),
+                      "ratio_sensors_only": round(best["sensors_only"] / base, 3)}))
+
+
+if __name__ == "__main__":
+    main()
