@@ -2,6 +2,7 @@
 
     python -m cfgstts_ros.scenarios run config/scenarios/*.yaml -o recordings/dataset/
     python -m cfgstts_ros.scenarios check config/scenarios/*.yaml
+    python -m cfgstts_ros.scenarios spectra -o docs/figures/health_spectra.png
 """
 from __future__ import annotations
 
@@ -24,7 +25,14 @@ def main(argv=None) -> int:
                    help="worker processes (default: the number of cores)")
     c = sub.add_parser("check", help="validate scenario files only")
     c.add_argument("files", nargs="+")
+    sp = sub.add_parser("spectra", help="study figure: spectra with fault sidebands, TSA")
+    sp.add_argument("-o", "--output", default="docs/figures/health_spectra.png")
+    sp.add_argument("--duration", type=float, default=2.2, help="sim seconds per case")
     a = ap.parse_args(argv)
+    if a.cmd == "spectra":
+        from cfgstts_ros.scenarios.spectra import main as spectra_main
+        os.makedirs(os.path.dirname(a.output) or ".", exist_ok=True)
+        return spectra_main(a.output, a.duration)
     if a.cmd == "check":
         for f in a.files:
             try:
