@@ -321,6 +321,10 @@ class RerunMirror:
             kind = ev.pop("ev", "")
             if kind == "ready":
                 self._ready = True
+                if not self._disabled_reason:
+                    where = self.rrd_path if self.mode == "save" else self.url
+                    getattr(self._logger, "info", print)(
+                        f"Rerun mirror ({self.mode}): streaming to {where}")
             elif kind == "busy":
                 self._busy_since = time.monotonic()
             elif kind in ("progress", "done"):
