@@ -8,6 +8,9 @@ no rclpy) and writes the same entities as the live mirror (:mod:`.layout`):
 * ``*/contact_force``, ``*/dte`` (Float64MultiArray tables: column 0 = sim time, s;
   dim[1].label names the columns) -> ``meshes/<mesh>/force`` and ``/dte``;
 * ``*/lsc`` -> ``lsc/<name>``;
+* ``*/mesh_state`` (JointState at the monitor rate: effort = force, position = DTE),
+  used for ``meshes/<mesh>/force`` and ``/dte`` only when the recording has no
+  contact_force/dte tables (a recording of a topic subset);
 * ``*/operating_point`` (JointState, stamp = sim time; position = twist, velocity =
   speed, effort = torque) -> ``shafts/<left|right>/...`` and
   ``operating_point/<upper_face_gear|tail>/...``: one sample per chunk, as recorded
@@ -48,7 +51,7 @@ class ConversionError(Exception):
 
 def _topic_key(topic: str) -> str | None:
     leaf = topic.rsplit("/", 1)[-1]
-    return leaf if leaf in TABLES or leaf == "operating_point" else None
+    return leaf if leaf in TABLES or leaf in ("operating_point", "mesh_state") else None
 
 
 def table_columns(msg, topic: str, names: tuple) -> tuple:
@@ -116,6 +119,8 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, *,
     dst = Path(rrd_path) if rrd_path else src.with_suffix(".rrd")
     params = _model_params(src)
     counts: dict = {}
+    monitor: list = []      # mesh_state samples: (t_ns, force (10,), dte (10,))
+    has_tables = False
     t_first, t_last = None, None
     warning = ""
     mirror = RerunMirror("save", rrd_path=dst, params=params, lossless=True,
@@ -139,7 +144,13 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, *,
                     continue
                 if key == "operating_point":
                     t_ns = _log_operating_point(mirror, msg, channel.topic)
+                elif key == "mesh_state":
+                    t_ns = _collect_mesh_state(None if has_tables else monitor, msg,
+                                               channel.topic)
                 else:
+                    if key in ("contact_force", "dte") and not has_tables:
+                        has_tables = True
+                        monitor.clear()      # the tables have every sample
                     group, field, names = TABLES[key]
                     t_ns, values = table_columns(msg, channel.topic, names)
                     if len(t_ns) == 0:
@@ -148,12 +159,19 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, *,
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
                 t_first = int(t_ns[0]) if t_first is None else min(t_first, int(t_ns[0]))
                 t_last = int(t_ns[-1]) if t_last is None else max(t_last, int(t_ns[-1]))
+        if monitor and not has_tables:
+            t_ns = np.array([m[0] for m in monitor], dtype=np.int64)
+            for a in range(0, len(t_ns), 2000):
+                part = monitor[a:a + 2000]
+                mirror.log_group("meshes", t_ns[a:a + 2000],
+                                 force=np.array([m[1] for m in part]),
+                                 dte=np.array([m[2] for m in part]))
     finally:
         mirror.close(timeout_s=600.0)
     if not counts:
         dst.unlink(missing_ok=True)
         raise ConversionError(f"{src}: no gearbox topics (*/contact_force, */dte, */lsc, "
-                              f"*/operating_point) in this recording")
+                              f"*/mesh_state, */operating_point) in this recording")
     if mirror.disabled_reason:
         raise ConversionError(f"{dst}: writing failed: {mirror.disabled_reason}")
     if warning:
@@ -162,10 +180,29 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, *,
             "complete": not warning, "warning": warning}
 
 
+def _stamp_ns(msg) -> np.ndarray:
+    return np.array([int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)],
+                    dtype=np.int64)
+
+
+def _collect_mesh_state(monitor: list | None, msg, topic: str) -> np.ndarray:
+    """One ~/mesh_state JointState -> (t_ns, force, dte) in MESH_NAMES order, appended
+    to monitor (None: only checked); returns its stamp, t_ns (1,)."""
+    names = list(msg.name)
+    missing = [n for n in MESH_NAMES if n not in names]
+    if missing:
+        raise ConversionError(f"{topic}: meshes {missing} missing (names {names})")
+    idx = [names.index(n) for n in MESH_NAMES]
+    t_ns = _stamp_ns(msg)
+    if monitor is not None:
+        monitor.append((int(t_ns[0]), np.asarray(msg.effort, dtype=np.float64)[idx],
+                        np.asarray(msg.position, dtype=np.float64)[idx]))
+    return t_ns
+
+
 def _log_operating_point(mirror: RerunMirror, msg, topic: str) -> np.ndarray:
     """One JointState (stamp = sim time) -> shaft and output samples; returns t_ns (1,)."""
-    t_ns = np.array([int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)],
-                    dtype=np.int64)
+    t_ns = _stamp_ns(msg)
     names = list(msg.name)
     missing = [n for n in OP_NAMES if n not in names]
     if missing:

@@ -17,6 +17,7 @@ from viz_helpers import PYTHON, REPO, concat, expected_ns
 
 FLOAT64_TABLE = "std_msgs/msg/Float64MultiArray"
 EPOCH_NS = 1_700_000_000_000_000_000
+MONITOR_STRIDE = 100          # 200 Hz of a 20 kHz output
 
 
 def write_recording(path, chunks, params, *, chunk_bytes=1 << 20, topics=None) -> None:
@@ -27,13 +28,15 @@ def write_recording(path, chunks, params, *, chunk_bytes=1 << 20, topics=None) -
 
     from cfgstts_ros.recording import McapRecorder
     from cfgstts_ros.ros.conversions import (clock_message, column_label,
-                                             operating_point_message, table_message)
+                                             mesh_state_messages, operating_point_message,
+                                             table_message)
     meta = {"cfgstts_ros": {"model_config": json.dumps(params.to_dict()),
                             "sim_time_epoch_ns": str(EPOCH_NS)}}
     with McapRecorder(path, metadata=meta, chunk_bytes=chunk_bytes) as rec:
         ch = {k: rec.add_channel(f"/gearbox/{k}", t) for k, t in (
             ("contact_force", FLOAT64_TABLE), ("dte", FLOAT64_TABLE), ("lsc", FLOAT64_TABLE),
             ("operating_point", "sensor_msgs/msg/JointState"),
+            ("mesh_state", "sensor_msgs/msg/JointState"),
             ("cmd/input_torque", FLOAT64_TABLE))
             if topics is None or k in topics}
         clock = rec.add_channel("/clock", "rosgraph_msgs/msg/Clock")
@@ -48,6 +51,13 @@ def write_recording(path, chunks, params, *, chunk_bytes=1 << 20, topics=None) -
             if "operating_point" in ch:
                 rec.write(ch["operating_point"],
                           serialize_message(operating_point_message(res, end_ns)), log_ns, log_ns)
+            if "mesh_state" in ch:      # the node's monitor: every MONITOR_STRIDE-th sample
+                idx = np.arange(MONITOR_STRIDE - 1, len(res.t_s), MONITOR_STRIDE)
+                for m in mesh_state_messages(res, idx, np.rint(res.t_s[idx] * 1e9).astype(np.int64),
+                                             MESH_NAMES):
+                    stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                    rec.write(ch["mesh_state"], serialize_message(m), EPOCH_NS + stamp,
+                              EPOCH_NS + stamp)
             if "cmd/input_torque" in ch:
                 rec.write(ch["cmd/input_torque"],
                           serialize_message(Float64MultiArray(data=[2136.0, 2136.0])), log_ns, log_ns)
@@ -67,8 +77,10 @@ def test_tables_arrive_with_the_recorded_values_and_sim_times(converted, sim_chu
     src, summary, rrd = converted
     assert summary["rrd"] == str(src.with_suffix(".rrd")) and summary["complete"]
     n = len(sim_chunks)
+    n_monitor = sum(len(c.t_s) // MONITOR_STRIDE for c in sim_chunks)
     assert summary["messages"] == {"/gearbox/contact_force": n, "/gearbox/dte": n,
-                                   "/gearbox/lsc": n, "/gearbox/operating_point": n}
+                                   "/gearbox/lsc": n, "/gearbox/operating_point": n,
+                                   "/gearbox/mesh_state": n_monitor}
     t = expected_ns(sim_chunks)
     force, dte, lsc = (concat(sim_chunks, f) for f in ("contact_force_N", "dte_m", "lsc"))
     for i, m in enumerate(MESH_NAMES):
@@ -176,7 +188,26 @@ def test_command_line_module_writes_the_rrd(tmp_path, sim_chunks, model_params):
                            "--series-rate", "10000"], cwd=REPO, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert str(out) in proc.stdout and "4 topics" in proc.stdout
+    assert str(out) in proc.stdout and "5 topics" in proc.stdout
     t, _ = read_rrd(out).scalars(lsc_path("idlers"))
     full = expected_ns(sim_chunks[:3])
     np.testing.assert_array_equal(t, full[::2])   # 20 kHz thinned to 10 kHz: every other
+
+
+def test_a_recording_without_tables_uses_the_monitor(tmp_path, sim_chunks, model_params):
+    """record_topics without the tables: the meshes come from ~/mesh_state (200 Hz)."""
+    src = tmp_path / "subset.mcap"
+    write_recording(src, sim_chunks, model_params, topics=("mesh_state", "operating_point"))
+    rrd = read_rrd(convert(src)["rrd"])
+    t_all = expected_ns(sim_chunks)
+    force, dte = concat(sim_chunks, "contact_force_N"), concat(sim_chunks, "dte_m")
+    sel = np.concatenate([np.arange(MONITOR_STRIDE - 1, len(c.t_s), MONITOR_STRIDE) + off
+                          for c, off in zip(sim_chunks, np.cumsum([0] + [len(c.t_s) for c in
+                                                                       sim_chunks[:-1]]))])
+    for i, m in enumerate(MESH_NAMES):
+        for q, arr in (("force", force), ("dte", dte)):
+            t, got = rrd.scalars(mesh_path(m, q))
+            np.testing.assert_array_equal(t, t_all[sel])
+            np.testing.assert_array_equal(got, arr[sel, i])
+    assert "/lsc/idlers" not in rrd.temporal
+    assert len(rrd.component("schematic/meshes", "Points3D:radii").t_ns) >= 2
