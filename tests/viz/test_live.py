@@ -180,3 +180,23 @@ def test_a_hung_viewer_never_stalls_the_caller_nor_its_exit(how):
         assert out["close_s"] < 2.0, out
     assert out["stall_after_s"] < 10.0, out
     assert took < out["stall_after_s"] + 15.0, (took, proc.stderr[-2000:])   # start + exit
+
+
+def test_spawn_reuses_a_viewer_already_listening(loopback_server, sim_chunks, monkeypatch):
+    """Like rr.spawn: a viewer already on the port is used, nothing new is started
+    (so this also works without a display)."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    port, out, proc = loopback_server
+    mirror = RerunMirror(mode="spawn", url=f"rerun+http://127.0.0.1:{port}/proxy",
+                         recording_id="live-spawn")
+    _log_timed(mirror, sim_chunks[:3])
+    mirror.close()
+    assert mirror.disabled_reason == ""
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(10)
+    rrd = read_rrd(out)
+    assert rrd.recording_id == "live-spawn"
+    t, _ = rrd.scalars(lsc_path("idlers"))
+    np.testing.assert_array_equal(t, expected_ns(sim_chunks[:3]))
