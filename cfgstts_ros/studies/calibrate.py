@@ -38,6 +38,10 @@ DEFAULT_FIT = {
     "shaft.torsional_stiffness_Nm_rad": (1e4, 1e8),
 }
 
+# Fig. 11: the input shafts twist 3.5e-3 .. 3.7e-3 rad under the rated 2136 N m, which
+# bounds k_t when the frequencies alone would let it wander (used by the report).
+FIG11_KT_BOUNDS = (2136.0 / 3.7e-3, 2136.0 / 3.5e-3)
+
 
 @dataclass
 class FitResult:

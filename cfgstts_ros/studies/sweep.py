@@ -65,18 +65,37 @@ def _job(args):
             float(np.abs(st.record.contact_force_N).max()))
 
 
-def find_rms_peaks(speeds_rpm, rms, max_peaks: int = 8, rel_prominence: float = 0.03):
+def find_rms_peaks(speeds_rpm, rms, max_peaks: int = 8, rel_prominence: float = 0.03,
+                   with_prominence: bool = False):
     """Speeds of the peaks of the mesh-averaged, median-normalised RMS curve, the most
-    prominent first (at most max_peaks; prominence >= rel_prominence of the median)."""
+    prominent first (at most max_peaks; prominence >= rel_prominence of the median).
+    with_prominence: also return the prominences (fractions of the median level)."""
     r = np.asarray(rms, float)
     ok = np.all(np.isfinite(r), axis=1)
     if ok.sum() < 3:
-        return np.zeros(0)
+        return (np.zeros(0), np.zeros(0)) if with_prominence else np.zeros(0)
     s = np.asarray(speeds_rpm, float)[ok]
     curve = np.mean(r[ok] / np.median(r[ok], axis=0), axis=1)
     idx, prop = find_peaks(curve, prominence=rel_prominence)
     order = np.argsort(prop["prominences"])[::-1][:max_peaks]
+    if with_prominence:
+        return s[idx[order]], prop["prominences"][order]
     return s[idx[order]]
+
+
+def nearest_peaks(res: "SweepResult", targets=PAPER_PEAKS_RPM, rel_prominence=0.005):
+    """For each target speed the nearest local peak of the RMS curve of any noticeable
+    prominence: [(target, speed or None, prominence)]."""
+    sp, pr = find_rms_peaks(res.speeds_rpm, res.rms_dte_m, max_peaks=1000,
+                            rel_prominence=rel_prominence, with_prominence=True)
+    out = []
+    for t in targets:
+        if len(sp) == 0:
+            out.append((float(t), None, None))
+            continue
+        k = int(np.argmin(np.abs(sp - t)))
+        out.append((float(t), float(sp[k]), float(pr[k])))
+    return out
 
 
 def run_sweep(p: ModelParams, speeds_rpm=None, *, settings: SweepSettings | None = None,
