@@ -147,7 +147,7 @@ class HealthIO:
         except (FaultError, TypeError, ValueError) as exc:
             self.rejected += 1
             self.last_rejection = str(exc)
-            self._log.warning(f"rejected fault command: {exc}", throttle_duration_sec=1.0)
+            self._log.warning(f"rejected fault command: {exc}")   # rare, human-issued: never throttled
 
     def after_chunk(self, res, end_ns: int) -> None:
         """Publish (and record) the sensor tables of a chunk (res.t_s in node sim time)."""

@@ -62,6 +62,11 @@ def test_health_node_runs_a_scenario_takes_fault_commands_and_records_ground_tru
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
     probe.node.create_subscription(String, f"{NS}/faults", lambda m: got.append(m.data), qos)
     assert probe.wait_for(lambda: any("tail_spall" in g for g in got), 10)
+    # removed by name: the latched state follows
+    cmd.publish(String(data="{remove: tail_spall}"))
+    assert probe.wait_for(lambda: got and "tail_spall" not in got[-1], 10), got[-1:]
+    cmd.publish(String(data="{remove: no_such_fault}"))                       # rejected
+    assert node.wait_output("no active fault named 'no_such_fault'", 10), node.output()
 
     assert node.wait(30) == 0, node.output()                  # stops at the scenario's end
     rec = sorted((tmp_path / "recordings").glob("*.mcap"))
