@@ -9,7 +9,8 @@
 Never imports rclpy, mcap or rerun.
 """
 from .faults import DEFAULTS, FAULT_TYPES, Fault, FaultError, build_condition, parse_fault
-from .indicators import (condition_indicators, fm4, kurtosis, rms, sideband_energy_ratio, tsa)
+from .indicators import (condition_indicators, fm4, fm4_tsa, kurtosis, rms,
+                         sideband_energy_ratio, tsa)
 from .scenario import Scenario, ScenarioDriver, ScenarioError, load_scenario, scenario_from_dict
 from .sensors import SensorConfig, SensorConfigError, VirtualSensors, parse_sensor_config
 from .teeth import ToothMap

@@ -9,6 +9,9 @@
   the energy of the mesh harmonics h f_mesh, summed over harmonics (dimensionless).
 - ``tsa``: time-synchronous average over revolutions of a gear, from tachometer pulse
   times (one pulse per revolution), resampled on a uniform angle grid.
+- ``fm4_tsa``: Stewart's FM4 proper: kurtosis of a TSA's difference signal, the TSA
+  without the mesh orders h Z and their first-order sidebands h Z +- 1 (Z the gear's
+  tooth count, orders per revolution).
 
 Frequencies in Hz, sample rates in Hz, times in s.
 """
@@ -100,6 +103,19 @@ def tsa(x, t, pulse_times, samples_per_rev: int = 256) -> np.ndarray:
     u = np.arange(samples_per_rev) / samples_per_rev
     revs = [np.interp(p[i] + u * (p[i + 1] - p[i]), t, x) for i in range(len(p) - 1)]
     return np.mean(revs, axis=0)
+
+
+def fm4_tsa(avg, teeth: int) -> float:
+    """FM4 of a TSA (one revolution, uniformly sampled): kurtosis without the mesh orders
+    h teeth and h teeth +- 1 (orders per revolution)."""
+    a = np.asarray(avg, float)
+    X = np.fft.rfft(a - a.mean())
+    orders = np.arange(len(X))
+    mask = np.ones(len(X), bool)
+    for h in range(1, len(X) // teeth + 2):
+        for o in (h * teeth - 1, h * teeth, h * teeth + 1):
+            mask &= orders != o
+    return kurtosis(np.fft.irfft(X * mask, n=len(a)))
 
 
 def condition_indicators(x, fs: float, f_mesh: float, f_rot: float) -> dict[str, float]:

@@ -5,8 +5,8 @@ Subscribes to ``/gearbox/sensors/accel`` (one column, by label) and
 the last ``window_s`` of samples, and every ``period_s`` of sim time computes the
 classic indicators of cfgstts_ros.health.indicators (RMS, kurtosis, FM4, sideband
 energy ratio around the mesh harmonics at the watched gear's rotation frequency, and the
-kurtosis of the time-synchronous average over that gear's revolutions when its tacho is
-available), publishes them as JSON on ``~/indicators`` (std_msgs/String) and logs them.
+kurtosis and FM4 of the time-synchronous average over that gear's revolutions when its
+tacho is available), publishes them as JSON on ``~/indicators`` (std_msgs/String) and logs them.
 
     ros2 run cfgstts_ros monitor_example --ros-args -p channel:=left_input.x -p gear:=left_input
 
@@ -101,7 +101,9 @@ class MonitorExample(Node):
         out = ind.condition_indicators(self._x, fs, ZP * f_pin, f_rot)
         gp = [g for g in self._gear_pulses if g >= self._t[0]]
         if len(gp) >= 3:
-            out["tsa_kurtosis"] = ind.kurtosis(ind.tsa(self._x, self._t, gp))
+            avg = ind.tsa(self._x, self._t, gp)
+            out["tsa_kurtosis"] = ind.kurtosis(avg)
+            out["tsa_fm4"] = ind.fm4_tsa(avg, ZP if self.ratio == 1.0 else ZG)
         out.update(sim_time_s=float(self._t[-1]), pinion_hz=float(f_pin), rotation_hz=float(f_rot),
                    channel=self.p["channel"], gear=self.p["gear"])
         self.pub.publish(String(data=json.dumps(out, sort_keys=True)))
