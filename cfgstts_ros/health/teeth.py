@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from cfgstts_ros.model.topology import (GEAR_NAMES, LOWER, N_MESH, UPPER, mesh_face_gear,
+from cfgstts_ros.model.topology import (GEAR_NAMES, N_MESH, UPPER, mesh_face_gear,
                                         mesh_pinion)
 
 TWO_PI = 2.0 * math.pi
@@ -143,4 +143,4 @@ class ToothMap:
         return self.zp * self.zg // math.gcd(self.zp, self.zg)
 
 
-__all__ = ["ToothMap", "UPPER", "LOWER"]
+__all__ = ["ToothMap"]

@@ -13,7 +13,6 @@ Exit status: 0 all written, 1 a run failed, 2 a bad scenario file or argument.
 """
 from __future__ import annotations
 
-import argparse
 import multiprocessing as mp
 import os
 import sys
