@@ -31,6 +31,7 @@ gearbox:
     # recording and Rerun
     record: true
     recording_dir: recordings
+    recording_min_free_mb: 1024.0   # disk guard; 0 = none
     record_topics: [all]
     rerun: save                   # off | save | spawn | connect
     rerun_url: rerun+http://127.0.0.1:9876/proxy

@@ -101,7 +101,8 @@ def recording_status(prefix: str, rec: dict | None, rerun_mode: str, rerun_error
     else:
         err = rec.get("error")
         level = ERROR if err else OK
-        msg = f"recording failed: {err}" if err else f"recording {rec['path']}"
+        msg = (err if err.startswith("recording") else f"recording failed: {err}") if err \
+            else f"recording {rec['path']}"
         pairs = [("recording", "true"), ("file", rec["path"]), ("bytes", rec["bytes"]),
                  ("messages", rec["messages"]), ("dropped", rec.get("dropped", 0)),
                  ("error", err or "")]

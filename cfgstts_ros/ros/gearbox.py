@@ -326,6 +326,7 @@ class GearboxNode(Node):
                 "paused": self.paused}
 
     def _publish_diagnostics(self, now: float) -> None:
+        self.sink.check_disk()
         prefix = self.get_fully_qualified_name().lstrip("/")
         with self._lock:
             cmd = self.sim.commanded()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from datetime import datetime, timezone
 from typing import Any
@@ -110,8 +111,22 @@ class OutputSink:
         self._mesh_enc = None
         self._op_enc = cdr.JointStateEncoder(conv.OPERATING_POINT_NAMES)
         stem = recording_stem(values["recording_dir"], self._epoch_ns)
+        self._dir = values["recording_dir"]
+        self._min_free_bytes = float(values.get("recording_min_free_mb", 0.0)) * 1e6
+        self.stopped_reason: str | None = None
+        self._final_stats: dict | None = None
+        if values["record"] or values["rerun"] == "save":
+            os.makedirs(self._dir, exist_ok=True)
+            free = self.free_bytes()
+            if free < self._min_free_bytes:
+                raise OutputError(
+                    f"recording_dir {self._dir!r} has {free / 1e6:.0f} MB free, below "
+                    f"recording_min_free_mb = {self._min_free_bytes / 1e6:g} MB: free some "
+                    f"space, choose another recording_dir, lower recording_min_free_mb, or "
+                    f"run with record:=false rerun:=off")
         if values["record"]:
             self._open_recorder(stem + ".mcap", values, model_params)
+        self._rrd = values["rerun"] == "save"
         if values["rerun"] != "off":
             try:
                 self._open_rerun(values, stem + ".rrd", model_params)
@@ -240,7 +255,37 @@ class OutputSink:
                                 received_wall_ns)
 
     def recording_stats(self) -> dict | None:
-        return None if self.recorder is None else self.recorder.stats()
+        """The recorder's stats; after a disk-guard stop, its final stats with the reason
+        as ``error``; None when not recording."""
+        if self.recorder is not None:
+            return self.recorder.stats()
+        if self._final_stats is not None:
+            return dict(self._final_stats, error=self.stopped_reason)
+        return None
+
+    # -- disk guard ----------------------------------------------------------------------
+    def free_bytes(self) -> int:
+        return shutil.disk_usage(self._dir).free
+
+    def check_disk(self) -> str | None:
+        """Stop recording and the Rerun .rrd (finalized, readable) when the disk of
+        recording_dir has less than recording_min_free_mb free. Returns the reason once
+        stopped, else None. The simulation and the ROS outputs go on."""
+        writing = self.recorder is not None or (self.rerun is not None and self._rrd)
+        if self.stopped_reason is not None or not writing or self._min_free_bytes <= 0:
+            return self.stopped_reason
+        free = self.free_bytes()
+        if free >= self._min_free_bytes:
+            return None
+        self.stopped_reason = (f"recording stopped: {free / 1e6:.0f} MB free in {self._dir!r}, "
+                               f"below recording_min_free_mb = {self._min_free_bytes / 1e6:g} MB")
+        self._log.error(self.stopped_reason + "; the simulation goes on")
+        self._channels = {}
+        if self._rrd and self.rerun is not None:
+            self.rerun_error = self.stopped_reason
+            self._close_rerun()
+        self._final_stats = self.close({"stopped": self.stopped_reason}, rerun=False)
+        return self.stopped_reason
 
     # -- shutdown ------------------------------------------------------------------------
     def _close_rerun(self) -> None:
@@ -251,10 +296,12 @@ class OutputSink:
             except Exception as exc:
                 self._log.warning(f"closing the Rerun mirror failed: {exc}")
 
-    def close(self, summary: dict[str, str] | None = None) -> dict | None:
-        """Finalize the recording (with an optional summary metadata record) and Rerun.
-        Idempotent; returns the final recording stats or None."""
-        self._close_rerun()
+    def close(self, summary: dict[str, str] | None = None, rerun: bool = True) -> dict | None:
+        """Finalize the recording (with an optional summary metadata record) and, unless
+        rerun=False, the Rerun mirror. Idempotent; returns the final recording stats or
+        None."""
+        if rerun:
+            self._close_rerun()
         rec, self.recorder = self.recorder, None
         if rec is None:
             return None

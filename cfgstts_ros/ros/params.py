@@ -110,6 +110,9 @@ SPECS: tuple[Spec, ...] = (
     # -- recording and Rerun ---------------------------------------------------------
     Spec("record", True, "write an MCAP recording of every topic and command"),
     Spec("recording_dir", "recordings", "folder of the recordings (created if missing)"),
+    Spec("recording_min_free_mb", 1024.0, "disk guard: refuse to start, or stop recording "
+         "and Rerun (the simulation goes on), below this much free space in recording_dir; "
+         "0 = no guard", "MB", 0.0, 1e9),
     Spec("record_topics", ["all"], "topics to record (node-relative names such as "
          "'contact_force', 'cmd/speed', '/clock'); ['all'] = everything"),
     Spec("rerun", "save", "Rerun mirror: off, save (.rrd beside the MCAP), spawn a viewer, "

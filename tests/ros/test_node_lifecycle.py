@@ -114,3 +114,61 @@ def test_recording_holds_every_topic_commands_and_the_time_convention(gearbox, r
     assert validate_command("speed", values[0], lim) == 7000.0
     with pytest.raises(CommandError):
         validate_command("speed", values[1], lim)
+
+
+def test_disk_guard_refuses_to_start_below_the_minimum(gearbox):
+    node = gearbox("-p", "record:=true", "-p", "recording_min_free_mb:=1000000000.0")
+    assert node.wait(60) == 2, node.output()
+    out = node.output()
+    assert "recording_dir" in out and "below recording_min_free_mb = 1e+09 MB" in out, out
+
+
+def _can_mount_private_tmpfs() -> bool:
+    import shutil as sh
+    import subprocess
+    if os.geteuid() != 0 or not sh.which("unshare"):
+        return False
+    r = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c",
+                        "mount -t tmpfs -o size=1m tmpfs /mnt"], capture_output=True, timeout=30)
+    return r.returncode == 0
+
+
+@pytest.mark.skipif(not _can_mount_private_tmpfs(),
+                    reason="needs root and mount namespaces for a private 40 MB tmpfs")
+def test_disk_guard_stops_recording_but_not_the_simulation(gearbox, ros_probe, tmp_path):
+    """recording_dir on a private 40 MB tmpfs (a mount namespace of the node's own) with a
+    25 MB guard: the recording (~7 MB per sim second) crosses it within seconds; the file
+    is finalized, the simulation runs to its duration."""
+    import sys
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from cfgstts_ros.recording import RecordingReader
+    rec, out = tmp_path / "recordings", tmp_path / "copied"
+    rec.mkdir(exist_ok=True)
+    out.mkdir()
+    script = (f'mount -t tmpfs -o size=40m tmpfs "{rec}" || exit 97; '
+              f'"{sys.executable}" -m cfgstts_ros.ros.gearbox "$@"; rc=$?; '
+              f'cp "{rec}"/gearbox_*.mcap "{out}"/; exit $rc')
+    probe = ros_probe()
+    probe.subscribe("/clock", Clock)
+    probe.subscribe("/diagnostics", DiagnosticArray)
+    node = gearbox("-p", "record:=true", "-p", "recording_min_free_mb:=25.0",
+                   "-p", "real_time_factor:=1.0", "-p", "duration_s:=8.0",
+                   cmd=["unshare", "-m", "--propagation", "private", "sh", "-c", script, "sh"])
+
+    def stopped():
+        for d in probe.messages("/diagnostics"):
+            s = [x for x in d.status if x.name.endswith("recording")][0]
+            if s.level == DiagnosticStatus.ERROR and "recording stopped" in s.message:
+                return s
+        return None
+    assert probe.wait_for(lambda: stopped() is not None, 30), node.output()
+    n = probe.count("/clock")
+    assert probe.wait_for(lambda: probe.count("/clock") >= n + 20, 10)   # still simulating
+    assert node.wait(60) == 0, node.output()
+    assert "duration reached: 8.000000 s" in node.output()
+    (path,) = out.glob("gearbox_*.mcap")
+    assert 10e6 < path.stat().st_size < 32e6     # guard checked at 1 Hz, then drained
+    with RecordingReader(str(path), recover=False) as rd:               # finalized
+        assert rd.complete and rd.message_count > 0
+        assert "recording stopped" in rd.metadata["cfgstts_ros_summary"]["stopped"]
+        assert rd.end_ns - rd.start_ns < 7e9                           # not the whole run
