@@ -66,12 +66,13 @@ def test_health_pinion_tooth_dips_at_predicted_times_in_both_meshes(params, heal
         assert ratio[:, col].min() == pytest.approx(0.5, abs=0.02)   # the full 50 % loss
 
 
-def test_health_face_gear_tooth_meets_all_five_pinions_in_turn(params, healthy):
-    tooth = 40
-    sim, r = _run(params, [{"type": "spall", "gear": "upper_face_gear", "tooth": tooth}], 0.2)
+@pytest.mark.parametrize("gear, tooth, m0", [("upper_face_gear", 40, 0), ("lower_face_gear", 131, 5)])
+def test_health_face_gear_tooth_meets_all_five_pinions_in_turn(params, healthy, gear, tooth, m0):
+    sim, r = _run(params, [{"type": "spall", "gear": gear, "tooth": tooth}], 0.2)
     n = len(r.t_s)
     ratio = r.mesh_stiffness_N_m / healthy.mesh_stiffness_N_m[:n]
-    assert np.allclose(ratio[:, 5:], 1.0)                       # lower face gear untouched
+    other = list(range(5, 10)) if m0 == 0 else list(range(5))
+    assert np.allclose(ratio[:, other], 1.0)                    # the other face gear untouched
     g = params.geometry
     gam = np.radians(g.distribution_angle_deg)
     om_g = OM * 23 / 143
@@ -79,17 +80,18 @@ def test_health_face_gear_tooth_meets_all_five_pinions_in_turn(params, healthy):
     ph = sim.asm.phase
     # tooth 0 centred in the left-input mesh at its first whole cycle; tooth m, m mesh
     # cycles later; it reaches pinion j after the face gear turns gamma_j - gamma_1
-    t0 = (ph[0] + 2 * math.pi * tooth) / (23 * OM)
+    t0 = (ph[m0] + 2 * math.pi * tooth) / (23 * OM)
     for j in range(5):
         tj = t0 + ((gam[j] - gam[0]) % (2 * math.pi)) / om_g
         pred = (tj % rev) + rev * np.arange(6)
         pred = pred[pred < r.t_s[-1] - 1e-3]
-        got = _dip_centres(ratio[:, j], r.t_s)
+        got = _dip_centres(ratio[:, m0 + j], r.t_s)
+        got = got[got < r.t_s[-1] - 1e-3]                      # a dip cut by the run's end
         assert len(got) == len(pred) >= 3, j
         assert np.abs(got - pred).max() <= 1.0 / FS, j
         assert np.allclose(np.diff(got), rev, atol=1.0 / FS)   # one face-gear revolution
     # spall: 15 % stiffness loss and 10 um of added TE at the centre
-    assert ratio[:, :5].min() == pytest.approx(0.85, abs=0.01)
+    assert ratio[:, m0:m0 + 5].min() == pytest.approx(0.85, abs=0.01)
 
 
 def test_health_teeth_sit_on_whole_mesh_cycles_of_every_mesh(params):

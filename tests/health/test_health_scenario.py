@@ -121,3 +121,20 @@ def test_health_indicators_separate_healthy_from_faulted():
     other_f = sideband_energy_ratio(xf, fs, fm, 50.0)
     assert other_f < 0.05 * f["sideband_energy_ratio"]
     assert other_f < 3 * other_h
+
+
+def test_health_scenario_before_onset_is_the_healthy_run_bit_for_bit():
+    """Through the whole driver (condition set every chunk, chunks cut at the onset),
+    a fault before its onset changes nothing; after it, the run departs."""
+    base = {"duration_s": 0.2, "speed": [{"t_s": 0.05, "type": "ramp", "rpm": 7000.0, "ramp_s": 0.1}]}
+    sc = scenario_from_dict(dict(base, faults=[
+        {"type": "broken_tooth", "gear": "lower_face_gear", "tooth": 9, "onset_s": 0.13, "ramp_s": 0.02},
+        {"type": "wear", "meshes": "all", "onset_s": 0.13}]))
+    # the healthy twin: the same timeline and chunk plan (cut at the onset), no faults
+    # (the set-points are interpolated per chunk, so another chunking differs in the last bits)
+    healthy = collect(sc, sensors=False, faults=False)
+    faulted = collect(sc, sensors=False)
+    t = healthy["t_s"]
+    before = t <= 0.13 + 1e-9
+    assert np.array_equal(healthy["contact_force_N"][before], faulted["contact_force_N"][before])
+    assert not np.array_equal(healthy["contact_force_N"][~before], faulted["contact_force_N"][~before])
