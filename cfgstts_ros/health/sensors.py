@@ -192,7 +192,8 @@ class VirtualSensors:
         self.labels = {"accel": c.accel_labels, "tacho": c.tacho_labels, "torque": c.torque_labels}
         nacc = len(c.accel_labels)
         self._gain = np.array([c.accel_gain[AXES.index(a)] for _ in c.accel_gears for a in c.accel_axes])
-        self._cols = [(g, AXES.index(a)) for g in c.accel_gears for a in c.accel_axes]
+        self._gi = np.array([g for g in c.accel_gears for _ in c.accel_axes], np.int64)
+        self._ai = np.array([AXES.index(a) for _ in c.accel_gears for a in c.accel_axes], np.int64)
         self._sos = []
         if c.accel_highpass_hz > 0:
             if c.accel_highpass_hz >= 0.45 * output_rate_hz:
@@ -236,10 +237,7 @@ class VirtualSensors:
         out = {}
         # accelerometers
         src = res.support_force_N if c.accel_source == "support_force" else res.gear_accel_m_s2
-        x = np.empty((n, len(self._cols)))
-        for k, (g, a) in enumerate(self._cols):
-            x[:, k] = src[:, g, a]
-        x *= self._gain
+        x = src[:, self._gi, self._ai] * self._gain
         if self._sos is not None and n:
             if not self.initialised:   # start from the steady state of the first value
                 self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * x[0][None, None, :]
