@@ -1,7 +1,7 @@
 # Parameters of the gearbox node (ROS 2 params file). Defaults: the paper's rated
 # condition (Table 3), real time, recording on. Every parameter is described, with its
 # unit and range, by `ros2 param describe /gearbox <name>`; README "Node interface".
-gearbox:
+/**/gearbox:                      # any namespace (-r __ns:=/rig1 keeps these)
   ros__parameters:
     # model
     model_config: ""              # "" = the shipped config/model.yaml

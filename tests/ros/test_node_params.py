@@ -115,3 +115,21 @@ def test_commands_and_model_modules_import_no_ros():
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_params_file_applies_in_any_namespace(gearbox, ros_probe, tmp_path):
+    """The shipped file's key is /**/gearbox: `-r __ns:=/rig1` must not drop it."""
+    import yaml
+    from rcl_interfaces.srv import GetParameters
+    from cfgstts_test_env import CONFIG
+    doc = yaml.safe_load(CONFIG.read_text())
+    (key,) = doc
+    doc[key]["ros__parameters"]["monitor_rate_hz"] = 125.0
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    probe = ros_probe()
+    node = gearbox("-r", "__ns:=/rig1", params_file=path)
+    r = probe.call(GetParameters, "/rig1/gearbox/get_parameters",
+                   GetParameters.Request(names=["monitor_rate_hz", "speed_rpm"]), timeout_s=60)
+    assert r is not None, node.output()
+    assert [v.double_value for v in r.values] == [125.0, 7600.0]

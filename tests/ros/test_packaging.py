@@ -34,7 +34,7 @@ def test_package_xml_declares_the_runtime_dependencies():
 
 def test_params_file_sets_every_parameter_to_its_declared_default():
     doc = yaml.safe_load((REPO / "config" / "gearbox.yaml").read_text())
-    values = doc["gearbox"]["ros__parameters"]
+    values = doc["/**/gearbox"]["ros__parameters"]
     # YAML 1.1 reads `off` as false; the node maps it back (test_node_params)
     assert set(values) == {s.name for s in prm.SPECS}
     for s in prm.SPECS:
