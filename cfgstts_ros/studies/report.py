@@ -88,6 +88,10 @@ def run_all(p: ModelParams, fig_dir: Path, *, workers=None, quiet=False,
                    f"{res.wall_s:.1f} s wall")
         R[f"sweep_{key}"] = res
         R[f"sweep_{key}_near"] = nearest_peaks(res)
+    # transient settings check: the same sweep, tighter tolerance and a longer cap
+    tight = SweepSettings(tol=5e-3, max_cycles=1500)
+    R["sweep_check"] = (tight, run_sweep(p, speeds, settings=tight, workers=workers,
+                                         progress=prog))
     h2 = p.replace({"mesh": {"stiffness_harmonics_rel":
                              [list(p.mesh.stiffness_harmonics_rel[0]), [0.05, 0.0]]}})
     low = np.linspace(800.0, 1250.0, 16 if quick else 46)

@@ -47,6 +47,12 @@ def modal_damping_ratio(p, mode) -> float:
     return float(a.c * g @ g / (2 * 2 * np.pi * mode.frequency_hz))
 
 
+def _disc_ratio(p) -> float:
+    """Pinion polar inertia over a solid disc's, 0.5 m r_p^2 (plausibility of a fit)."""
+    return p.inertia.pinion_polar_kg_m2 / (0.5 * p.inertia.pinion_mass_kg
+                                           * p.geometry.pinion_arm_m ** 2)
+
+
 def table(header, rows) -> str:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
@@ -91,7 +97,9 @@ def _modal_section(R, rel, gaps):
          f"below, never the shipped values): Table 4, paper variant: **{100 * fp.rms_rel_error:.2f} % "
          f"RMS** (worst {100 * np.max(np.abs(fp.rel_error)):.2f} %, {fp.starts} local fits, "
          f"{fp.wall_s:.0f} s), the shipped estimate's quality; opposed variant: "
-         f"{100 * fo.rms_rel_error:.2f} % RMS. Recovery of the model's own parameters from "
+         f"{100 * fo.rms_rel_error:.2f} % RMS, with a pinion polar inertia "
+         f"{_disc_ratio(fo.params):.2g} times a solid disc's (paper variant: "
+         f"{_disc_ratio(fp.params):.2g}). Recovery of the model's own parameters from "
          f"its {rc['n_targets']} distinct roots: RMS {rc['rms']:.1e}, largest parameter "
          f"deviation {100 * rc['max_param_dev']:.2g} % over {len(rc['names'])} parameters. "
          "The Table 4 fit is not unique (different starts reach different parameter sets "
@@ -182,6 +190,23 @@ def _rated_section(R, rel, gaps):
     return "\n".join(s)
 
 
+def _check_sentence(R) -> str:
+    tight, chk = R["sweep_check"]
+    sp = R["sweep_paper"]
+    d = np.abs(sp.rms_dte_m / chk.rms_dte_m - 1).max(axis=1)
+    both = (sp.period_cycles > 0) & (chk.period_cycles > 0)
+    k = int(np.argmax(d))
+    return (f"Transient check: rerun with tolerance {tight.tol:g} and a {tight.max_cycles}-cycle "
+            f"cap ({chk.wall_s:.1f} s, {chk.n_settled} periodic), the RMS per speed changes by "
+            f"a median {100 * np.median(d):.2g} %, 95th percentile {100 * np.percentile(d, 95):.2g} %"
+            + (f"; at speeds periodic in both runs at most {100 * d[both].max():.2g} %"
+               if both.any() else "")
+            + f". The largest change, {100 * d[k]:.0f} % at {sp.speeds_rpm[k]:.0f} rpm, is "
+            + ("between two periodic responses (coexisting attractors)" if both[k]
+               else "where the response is not periodic within the cap (chaotic or "
+                    "slowly settling)") + ".\n")
+
+
 def _idler_sentence(R) -> str:
     p = R["params"]["paper"]
     m = R["rated_paper"]["meshes"]
@@ -238,6 +263,7 @@ def _sweep_section(R, rel, gaps):
          f"{sp.workers or 2} processes; {sp.n_settled} of {len(sp.speeds_rpm)} speeds "
          f"periodic (the rest quasi-periodic or chaotic within the cap; their RMS is over the "
          f"recorded window). The paper needed about 5 minutes per speed.\n",
+         _check_sentence(R),
          "Peaks: the nearest local maximum of the mesh-averaged RMS curve to each of the "
          "paper's peaks, with its prominence (share of the median RMS):\n",
          table(["paper peak rpm", "paper's order", "our n (paper)", "our peak", "diff",

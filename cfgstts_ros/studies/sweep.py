@@ -15,8 +15,8 @@ from scipy.signal import find_peaks
 from cfgstts_ros.model import MESH_IDS, MESH_NAMES, ModelParams, modal_analysis
 from cfgstts_ros.model.modal import rk4_stability_limit_s
 
-from .common import (StudyError, out_dir, parallel_map, print_table, pyplot, run_steady,
-                     write_csv, write_json)
+from .common import (StudyError, default_workers, out_dir, parallel_map, print_table,
+                     pyplot, run_steady, write_csv, write_json)
 
 PAPER_PEAKS_RPM = (993.0, 1986.0, 4021.0, 7097.0, 14244.0)
 
@@ -120,7 +120,7 @@ def run_sweep(p: ModelParams, speeds_rpm=None, *, settings: SweepSettings | None
         gap_fraction=np.array([r[5] for r in rows]),
         max_force_N=np.array([r[6] for r in rows]),
         peaks_rpm=find_rms_peaks(sp, rms), critical_rpm=crit, wall_s=wall,
-        workers=workers or 0)
+        workers=workers or default_workers())
 
 
 def nearest(values, targets) -> list[tuple[float, float | None]]:
@@ -204,11 +204,12 @@ def main(args, p: ModelParams) -> int:
     d = out_dir(args.out, "sweep")
     out = save_sweep(res, d)
     print(f"sweep: {len(res.speeds_rpm)} speeds in {res.wall_s:.1f} s wall on "
-          f"{args.workers or 'all'} worker(s); {res.n_settled} periodic within "
+          f"{res.workers} worker(s); {res.n_settled} periodic within "
           f"tol {s.tol:g}, the rest capped at {s.max_cycles} cycles")
-    print_table(["paper peak (rpm)", "nearest found (rpm)", "diff (%)"],
-                [(t, f, None if f is None else 100 * (f - t) / t)
-                 for t, f in nearest(res.peaks_rpm, PAPER_PEAKS_RPM)])
+    print_table(["paper peak (rpm)", "nearest local peak (rpm)", "diff (%)",
+                 "prominence (%)"],
+                [(t, f, None if f is None else 100 * (f - t) / t,
+                  None if pr is None else 100 * pr) for t, f, pr in nearest_peaks(res)])
     print(f"peaks found (by prominence): {np.round(res.peaks_rpm).tolist()}")
     print(f"wrote {out['csv']} and {out['png']}")
     return 0

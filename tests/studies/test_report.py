@@ -15,7 +15,7 @@ def test_quick_report_writes_every_section_and_figure(tmp_path):
     assert len(figs) >= 12
     for f in figs:
         assert (tmp_path / f).stat().st_size > 10000, f
-    assert "nan" not in md.lower().replace("nanosecond", "")
+    assert not re.search(r"\bnan\b", md, re.I)          # every number was computed
     # Table 4: one row per order
     assert len(re.findall(r"^\| (\d+) \| [\d.]+ \| [\d.]+ \|", md, re.M)) == 18
     # the opposed refit is written as a model file load_params accepts
