@@ -24,6 +24,7 @@ import numba as nb
 import numpy as np
 
 OK, BLOWN_UP = 0, 1
+_INV_2PI = 1.0 / (2.0 * math.pi)
 MODE_PRESCRIBED, MODE_FREE, MODE_GOVERNED = 0, 1, 2
 
 
@@ -67,30 +68,33 @@ def _excite(th, ct, st, wdot, ex, kk, ee, eed):
     for f in range(tfi.shape[0]):
         i = tfi[f]
         period, offset, width, depth, te_add = tf[f, 0], tf[f, 1], tf[f, 2], tf[f, 3], tf[f, 4]
-        c = (th - phase[i]) / (2.0 * math.pi)
-        u = (c - offset + 0.5 * width) % period
+        x = (th - phase[i]) * _INV_2PI - offset + 0.5 * width
+        u = x - period * math.floor(x / period)
         if u < width:
             a = 2.0 * math.pi * u / width
             w = 0.5 * (1.0 - math.cos(a))
             kk[i] *= 1.0 - depth * w
             ee[i] += te_add * w
-            eed[i] += te_add * 0.5 * math.sin(a) * (2.0 * math.pi / width) * wdot / (2.0 * math.pi)
-    # once-per-revolution TE (eccentricity / run-out): amp cos(2 pi c / period + ph)
+            eed[i] += te_add * 0.5 * math.sin(a) * wdot / width
+    # once-per-revolution TE (eccentricity, run-out, extra harmonics): rows sorted by
+    # period P, sf[f] = [P, amp, cos(off), sin(off)]: TE += amp cos(th / P + off)
+    pl = 0.0
+    ca = 1.0
+    sa = 0.0
     for f in range(sfi.shape[0]):
         i = sfi[f]
-        period, amp, ph = sf[f, 0], sf[f, 1], sf[f, 2]
-        c = (th - phase[i]) / (2.0 * math.pi)
-        arg = 2.0 * math.pi * c / period + ph
-        ee[i] += amp * math.cos(arg)
-        eed[i] -= amp * math.sin(arg) * wdot / period
+        period = sf[f, 0]
+        if period != pl:
+            ca = math.cos(th / period)
+            sa = math.sin(th / period)
+            pl = period
+        amp = sf[f, 1]
+        cr = ca * sf[f, 2] - sa * sf[f, 3]
+        sr = sa * sf[f, 2] + ca * sf[f, 3]
+        ee[i] += amp * cr
+        eed[i] -= amp * sr * wdot / period
 
 
-# State layout of the vibration coordinates (the 25 DOFs that couple): pinion x at
-# 0..4, y at 5..9, theta_z at 10..14; upper face gear x, y, z, theta_z at 15..18,
-# lower at 19..22; input shafts at 23, 24. The pinions' axial z (free oscillators
-# with no forcing) and the 14 tilts stay at their static zero and are left out.
-# Mesh i couples pinion i % 5 and face gear i // 5 (0 upper, 1 lower); C (7, 10)
-# holds its row of G: pinion x, y, theta_z, face gear x, y, z, theta_z.
 @nb.njit(cache=True, inline="always")
 def _accel(q, v, kk, ee, eed, out, F, minv, ks, C, kt, c, b, gapdamp, qv):
     """Vibration accelerations `out` (25,) for state (q, v) and mesh excitation."""

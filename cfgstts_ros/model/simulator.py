@@ -192,9 +192,7 @@ class Simulator:
         [mesh, period_cycles, amplitude_m, phase_rad]: TE += amp cos(2 pi c / period
         + phase), c the mesh cycle count. Unchanged keys keep their values.
         """
-        nh = self._healthy["stiffness_harmonics"].shape[1]
-        shapes = dict(self._COND_SHAPES, stiffness_harmonics=(10, nh, 2),
-                      te_harmonics=(10, nh, 2))
+        shapes = dict(self._COND_SHAPES)
         new = {}
         for key, val in changes.items():
             if key not in self._healthy:
@@ -215,6 +213,12 @@ class Simulator:
                                               or np.any((a[:, 4] < 0) | (a[:, 4] >= 1))):
                     raise ModelError("set_condition: tooth_faults need 0 < width <= period "
                                      "and 0 <= stiffness_loss < 1")
+            elif key in ("stiffness_harmonics", "te_harmonics"):
+                if a.size == 0:
+                    a = np.zeros((10, 0, 2))
+                if a.ndim != 3 or a.shape[0] != 10 or a.shape[2] != 2:
+                    raise ModelError(f"set_condition: {key} shape {a.shape}, allowed "
+                                     f"(10, n_harmonics, 2)")
             elif a.shape != shapes[key]:
                 raise ModelError(f"set_condition: {key} shape {a.shape}, allowed {shapes[key]}")
             if not np.all(np.isfinite(a)):
@@ -234,15 +238,27 @@ class Simulator:
         k["ks"] = c["support"][self.active].copy()
         k["kt"] = c["shaft_kt"].copy()
         tf, sf = c["tooth_faults"], c["te_sinusoids"]
-        k["ex"] = (self._cph, self._sph,
-                   np.ascontiguousarray(c["stiffness_harmonics"][:, :, 0]),
-                   np.ascontiguousarray(c["stiffness_harmonics"][:, :, 1]),
+        # pad stiffness and TE harmonics to a common count
+        sh, th = c["stiffness_harmonics"], c["te_harmonics"]
+        nh = max(sh.shape[1], th.shape[1])
+        pad = lambda x: np.concatenate([x, np.zeros((10, nh - x.shape[1], 2))], 1)  # noqa
+        sh, th = pad(sh), pad(th)
+        nn = np.arange(1, nh + 1)
+        ph = self.asm.phase
+        # TE sinusoids: TE += amp cos(Theta_m / P + (phase - phase_i / P)); rows sorted
+        # by period so the kernel evaluates cos/sin of Theta_m / P once per period
+        sf = sf[np.argsort(sf[:, 1], kind="stable")] if len(sf) else sf
+        mi = sf[:, 0].astype(np.int64)
+        off = sf[:, 3] - ph[mi] / sf[:, 1] if len(sf) else np.zeros(0)
+        sfk = np.ascontiguousarray(np.stack([sf[:, 1], sf[:, 2], np.cos(off), np.sin(off)],
+                                            1)) if len(sf) else np.zeros((0, 4))
+        k["ex"] = (np.cos(np.outer(ph, nn)), np.sin(np.outer(ph, nn)),
+                   np.ascontiguousarray(sh[:, :, 0]), np.ascontiguousarray(sh[:, :, 1]),
                    c["te_mean"].copy(),
-                   np.ascontiguousarray(c["te_harmonics"][:, :, 0]),
-                   np.ascontiguousarray(c["te_harmonics"][:, :, 1]),
-                   c["k0"].copy(), self.asm.phase.copy(),
+                   np.ascontiguousarray(th[:, :, 0]), np.ascontiguousarray(th[:, :, 1]),
+                   c["k0"].copy(), ph.copy(),
                    tf[:, 0].astype(np.int64), np.ascontiguousarray(tf[:, 1:]),
-                   sf[:, 0].astype(np.int64), np.ascontiguousarray(sf[:, 1:]))
+                   mi, sfk)
 
     def reset(self) -> None:
         """Back to the initial state: static equilibrium at the initial torques, t = 0."""

@@ -84,3 +84,21 @@ def test_condition_changes_apply_at_the_next_chunk(params):
 def test_bad_conditions_are_refused(params, kw, word):
     with pytest.raises(ModelError, match=word):
         Simulator(params).set_condition(**kw)
+
+
+def test_condition_may_add_harmonics_beyond_the_configured_ones(params):
+    import math as m
+    sim = Simulator(params)
+    te = sim.condition()["te_harmonics"]                       # (10, 1, 2)
+    extra = np.zeros((10, 3, 2))
+    extra[:, :1] = te
+    extra[4, 2, 0] = 3e-6                                      # 3rd harmonic on mesh 65
+    sim.set_condition(te_harmonics=extra)
+    r = sim.step(0.01)
+    h = Simulator(params).step(0.01)
+    om = 7600 * 2 * m.pi / 60
+    psi = 23 * om * r.t_s - sim.asm.phase[4]
+    added = (h.deformation_m - r.deformation_m)[:, 4] - (h.dte_m - r.dte_m)[:, 4]
+    assert np.allclose(added, 3e-6 * np.cos(3 * psi), atol=1e-12)
+    assert np.allclose(r.deformation_m[:, :4] - r.dte_m[:, :4],
+                       h.deformation_m[:, :4] - h.dte_m[:, :4], atol=1e-15)
