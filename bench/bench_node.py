@@ -15,7 +15,7 @@ Measured in one run, on this machine:
    ~/operating_point (published at the end of each chunk's outputs) whose applied torque
    equals the command. Target: <= 2 chunk periods.
 
-Usage: python bench/bench_node.py [--sim-s 10] [--commands 20]
+Usage: python bench/bench_node.py [--sim-s 10] [--commands 20] [--repeat 1]
 Every ROS process here is on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) with its
 own ROS_DOMAIN_ID.
 """
@@ -228,11 +228,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=10.0, help="sim seconds per fast run")
     ap.add_argument("--commands", type=int, default=20, help="commands in the latency run")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per set-up; the fastest is reported (least disturbed by other "
+                         "load on a shared machine), with the spread")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_node_"))
-    out: dict = {"chunk_period_s": CHUNK_S, "cores": psutil.cpu_count()}
+    out: dict = {"chunk_period_s": CHUNK_S, "cores": psutil.cpu_count(),
+                 "load_average_1min_at_start": os.getloadavg()[0]}
     try:
-        base = bench_model(a.sim_s)
+        base = max(bench_model(a.sim_s) for _ in range(max(1, a.repeat)))
         print(f"baseline: bare model RTF {base:.2f}")
         out["baseline_model_rtf"] = base
         probe = Probe()
@@ -241,7 +245,10 @@ def main() -> int:
                       "recording": ["-p", "record:=true", "-p", "rerun:=off"],
                       "everything": ["-p", "record:=true", "-p", "rerun:=save"]}
             for name, extra in setups.items():
-                r = bench_fast(probe, name, extra, a.sim_s, tmp)
+                runs = [bench_fast(probe, f"{name}_{i}", extra, a.sim_s, tmp)
+                        for i in range(max(1, a.repeat))]
+                r = max(runs, key=lambda x: x["spare_rtf"])
+                r["spare_rtf_runs"] = sorted(x["spare_rtf"] for x in runs)
                 r["ratio_to_model"] = r["spare_rtf"] / base
                 out[name] = r
                 print(f"{name:13s}: spare RTF {r['spare_rtf']:.2f} ({r['ratio_to_model']:.2f} x the "
@@ -259,6 +266,9 @@ def main() -> int:
                    command_latency_chunks=lat["command_latency_s"] / CHUNK_S)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    out["load_average_1min_at_end"] = os.getloadavg()[0]
+    print(f"machine load (1 min) {out['load_average_1min_at_start']:.2f} at start, "
+          f"{out['load_average_1min_at_end']:.2f} at the end, on {out['cores']} cores")
     print(json.dumps(out, sort_keys=True))
     return 0
 
