@@ -245,11 +245,15 @@ def build_condition(healthy: Mapping[str, np.ndarray], teeth: ToothMap,
             c["te_harmonics"][m, 0, :] *= 1.0 + s * p["te_gain"]
             c["k0"][m] *= 1.0 - s * p["stiffness_loss"]
             for h, amp in enumerate(p["harmonics_m"], start=2):
-                # the n-th mesh harmonic is a sinusoid of period 1/n mesh cycle, in phase
-                # with the first (cos at whole cycles)
+                # the n-th mesh harmonic, in phase with the first (cos at whole cycles);
+                # extra harmonics with zero amplitude leave every mesh's bits unchanged
                 if s * amp == 0.0:
                     continue
-                sin_rows.append(np.array([[i, 1.0 / h, s * amp, 0.0] for i in m]))
+                th = c["te_harmonics"]
+                if th.shape[1] < h:
+                    c["te_harmonics"] = th = np.concatenate(
+                        [th, np.zeros((10, h - th.shape[1], 2))], axis=1)
+                th[m, h - 1, 0] += s * amp
         elif f.type == "backlash_growth":
             c["backlash"][list(f.meshes)] += s * p["growth_m"]
         elif f.type == "bearing_stiffness_loss":
