@@ -21,7 +21,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cfgstts_ros.health import scenario_from_dict
 from cfgstts_ros.health.run import build_simulator, run_scenario
