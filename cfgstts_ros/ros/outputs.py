@@ -204,9 +204,9 @@ class OutputSink:
     def _emit_raw(self, key: str, data: bytes, sim_ns: int) -> None:
         """Publish serialized bytes on ``key``'s topic and record the same bytes."""
         self.pubs[key].publish(data)
-        ch = self._channels.get(key)
-        if ch is not None:
-            self.recorder.write(ch, data, self._epoch_ns + sim_ns, time.time_ns())
+        ch, rec = self._channels.get(key), self.recorder   # the disk guard may stop it
+        if ch is not None and rec is not None:
+            rec.write(ch, data, self._epoch_ns + sim_ns, time.time_ns())
 
     def _emit(self, key: str, msg, sim_ns: int) -> None:
         """Publish a message object (serialized once, for the wire and the recording)."""
@@ -249,10 +249,10 @@ class OutputSink:
 
     def record_command(self, key: str, msg, apply_ns: int, received_wall_ns: int) -> None:
         """Record a command as received, at the sim time it is applied (accepted or not)."""
-        ch = self._channels.get(key)
-        if ch is not None:
-            self.recorder.write(ch, serialize_message(msg), self._epoch_ns + apply_ns,
-                                received_wall_ns)
+        ch, rec = self._channels.get(key), self.recorder
+        if ch is not None and rec is not None:
+            rec.write(ch, serialize_message(msg), self._epoch_ns + apply_ns,
+                      received_wall_ns)
 
     def recording_stats(self) -> dict | None:
         """The recorder's stats; after a disk-guard stop, its final stats with the reason
