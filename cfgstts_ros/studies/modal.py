@@ -98,6 +98,8 @@ def plot_table(table, path, title="") -> None:
     a2.axhline(0, color="k", lw=0.6)
     a2.set_xlabel("Table 4 order (-)")
     a2.set_ylabel("model - paper (% of paper)")
+    for ax in (a1, a2):
+        ax.set_xticks(range(1, len(PAPER_TABLE4_HZ) + 1))
     a2.grid(alpha=0.3)
     fig.suptitle(title or f"Table 4: RMS {100 * table['rms_rel_error']:.2f} %")
     fig.tight_layout()

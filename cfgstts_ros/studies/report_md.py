@@ -181,7 +181,12 @@ def _rated_section(R, rel, gaps):
          "the estimated supports). The fluctuations depend on the mesh-stiffness harmonics "
          "of Fig. 8, which the text does not give (we assume a 10 % first harmonic), and on "
          "the estimated Table 2. " + _idler_sentence(R) + " Keeping mesh damping active "
-         "in the gap (the paper's Eqs. 13–19) gives the last row.\n",
+         "in the gap (the paper's Eqs. 13–19) gives the last row. Signs: ours are signed "
+         "(negative = back flank, the face gear driving the pinion). The text gives the "
+         "tail–lower DTE as negative but all four idler ranges as positive, although by its "
+         "own Fig. 13 the lower face gear drives the idlers as it drives the tail; our "
+         "idler–lower meshes 73/74 are on the back flank like 75, so compare their "
+         "magnitudes.\n",
          _fig(rel, "rated_paper_dte.png", "Fig. 10"),
          _fig(rel, "rated_paper_forces.png", "Fig. 12"),
          _fig(rel, "rated_paper_twist_lsc.png", "Figs. 11 and 14"),

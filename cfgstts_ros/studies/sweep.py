@@ -132,33 +132,44 @@ def nearest(values, targets) -> list[tuple[float, float | None]]:
 
 def plot_sweep(res: SweepResult, path, title: str = "") -> None:
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(12, 10), sharex=True,
+                             gridspec_kw={"height_ratios": [3, 3, 2]})
     lo, hi = res.speeds_rpm.min(), res.speeds_rpm.max()
+    crit = [c for c in res.critical_rpm if lo <= c <= hi]
+    pk_idx = [int(np.argmin(np.abs(res.speeds_rpm - pk))) for pk in res.peaks_rpm]
+
+    def marks(ax, y):
+        for c in crit:
+            ax.axvline(c, color="0.6", lw=0.6, ls=":")
+        ax.plot([], [], color="0.6", ls=":", label="model critical speeds")
+        for k, pk in enumerate(PAPER_PEAKS_RPM):
+            ax.axvline(pk, color="red", lw=0.9, ls="--", alpha=0.7,
+                       label="paper's peaks (Fig. 15)" if k == 0 else None)
+        ax.plot(res.speeds_rpm[pk_idx], y[pk_idx] * 1.15, "kv", ms=6, ls="",
+                label="peaks found")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0))
+
     for ax, sl, face in ((axes[0], slice(0, 5), "upper"), (axes[1], slice(5, 10), "lower")):
         for i in range(sl.start, sl.stop):
             ax.plot(res.speeds_rpm, res.rms_dte_m[:, i] * 1e6, lw=1.0,
                     label=f"δ{MESH_IDS[i]} {MESH_NAMES[i]}")
-        for c in res.critical_rpm:
-            if lo <= c <= hi:
-                ax.axvline(c, color="0.6", lw=0.6, ls=":")
-        for k, pk in enumerate(PAPER_PEAKS_RPM):
-            ax.axvline(pk, color="red", lw=0.9, ls="--", alpha=0.7,
-                       label="paper's peaks (Fig. 15)" if k == 0 else None)
-        for k, pk in enumerate(res.peaks_rpm):
-            ax.plot(pk, np.nanmax(res.rms_dte_m[np.argmin(np.abs(res.speeds_rpm - pk))]) * 1e6,
-                    "kv", ms=6, label="peaks found" if k == 0 else None)
+        marks(ax, np.nanmax(res.rms_dte_m[:, sl], axis=1) * 1e6)
         ax.set_ylabel("RMS of DTE (µm)")
-        ax.set_yscale("log")
-        ax.set_title(f"gear pairs with the {face} face gear")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2, loc="upper right")
-    axes[0].plot([], [], color="0.6", ls=":", label="model critical speeds")
-    axes[0].legend(fontsize=7, ncol=2, loc="upper right")
-    axes[1].set_xlabel("input pinion speed (rpm)")
+        ax.set_title(f"gear pairs with the {face} face gear (RMS including the mean, as the "
+                     "paper plots it)", fontsize=9)
+    ac = np.nanmean(res.std_dte_m, axis=1) * 1e6
+    axes[2].plot(res.speeds_rpm, ac, "k-", lw=1.0, label="mean over the 10 meshes")
+    marks(axes[2], ac)
+    axes[2].set_ylabel("RMS of the DTE\nfluctuation (µm)")
+    axes[2].set_title("fluctuation about the mean (standard deviation), mesh-averaged",
+                      fontsize=9)
+    axes[2].set_xlabel("input pinion speed (rpm)")
     fig.suptitle(title or f"Speed sweep, {len(res.speeds_rpm)} speeds "
                  f"({res.n_settled} periodic), {res.wall_s:.1f} s wall")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
