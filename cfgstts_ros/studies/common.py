@@ -139,13 +139,14 @@ def synchronous_simulator(p: ModelParams, speed_rpm: float, samples_per_cycle: i
 
 
 def detect_period(x: np.ndarray, samples_per_cycle: int, *, max_period: int = MAX_PERIOD,
-                  tol: float = 2e-3, compare_cycles: int | None = None
+                  tol: float = 2e-3, compare_cycles: int | None = None, floor: float = 0.05
                   ) -> tuple[int | None, np.ndarray]:
     """Smallest period p (mesh cycles, 1..max_period) of the tail of x (n, m).
 
-    Residual r_p = max |x[k] - x[k - p N]| over the last `compare_cycles` cycles,
-    divided by the largest |x| there (N = samples per cycle). Returns (p or None if
-    no r_p <= tol, residuals r_1..r_max_period; NaN where x is too short)."""
+    Residual r_p = max over channels of max |x[k] - x[k - p N]| over the last
+    `compare_cycles` cycles, divided by that channel's peak-to-peak there (at least
+    `floor` x the largest channel's); N = samples per cycle. Returns (p or None if no
+    r_p <= tol, residuals r_1..r_max_period; NaN where x is too short)."""
     x = np.asarray(x, float)
     if x.ndim == 1:
         x = x[:, None]
@@ -158,8 +159,11 @@ def detect_period(x: np.ndarray, samples_per_cycle: int, *, max_period: int = MA
             break
         a = x[-L:]
         b = x[-L - lag:-lag]
-        scale = max(np.abs(a).max(), 1e-300)
-        res[p - 1] = np.abs(a - b).max() / scale
+        # each channel against its own fluctuation (peak to peak), floored at a share of
+        # the largest one so that a channel that barely moves does not demand round-off
+        ptp = np.ptp(a, axis=0)
+        scale = np.maximum(ptp, max(floor * ptp.max(), 1e-300))
+        res[p - 1] = (np.abs(a - b).max(axis=0) / scale).max()
     ok = np.flatnonzero(res <= tol)
     return (int(ok[0]) + 1 if len(ok) else None), res
 

@@ -22,6 +22,7 @@ from . import backlash, phase, stiffness
 from .calibrate import DEFAULT_FIT, FIG11_KT_BOUNDS, _get, calibrate, write_model
 from .modal import modal_table, save_modal
 from .rated import plot_rated, run_rated, summarize
+from .common import run_steady
 from .series import run_cases, save_series
 from .sweep import SweepSettings, nearest_peaks, run_sweep, save_sweep
 
@@ -89,9 +90,15 @@ def run_all(p: ModelParams, fig_dir: Path, *, workers=None, quiet=False,
         R[f"sweep_{key}"] = res
         R[f"sweep_{key}_near"] = nearest_peaks(res)
     # transient settings check: the same sweep, tighter tolerance and a longer cap
-    tight = SweepSettings(tol=5e-3, max_cycles=1500)
+    tight = SweepSettings(tol=5e-3, max_cycles=4000)
     R["sweep_check"] = (tight, run_sweep(p, speeds, settings=tight, workers=workers,
                                          progress=prog))
+    # the slowest speed to settle: the fluctuation after a short and a long transient
+    slow = float(R["sweep_paper"].speeds_rpm[np.argmax(np.abs(
+        R["sweep_paper"].rms_dte_m / R["sweep_check"][1].rms_dte_m - 1).max(axis=1))])
+    R["slow"] = (slow, [(n, float(run_steady(p, slow, samples_per_cycle=8, min_cycles=n,
+                                                max_cycles=n, record_cycles=64).record
+                                     .dte_m.std(axis=0).mean())) for n in (300, 1500, 6000)])
     h2 = p.replace({"mesh": {"stiffness_harmonics_rel":
                              [list(p.mesh.stiffness_harmonics_rel[0]), [0.05, 0.0]]}})
     low = np.linspace(800.0, 1250.0, 16 if quick else 46)

@@ -16,7 +16,7 @@ from .modal import PAPER_TABLE4_RPM
 from .rated import (PAPER_DTE_RANGE_M, PAPER_FACE_LSC, PAPER_IDLER_LSC_MEAN,
                     PAPER_INPUT_LSC_MEAN, PAPER_MEAN_FORCE_61_N, PAPER_PEAK_FORCE_N,
                     PAPER_TWIST_RAD)
-from .sweep import PAPER_PEAKS_RPM
+from .sweep import PAPER_PEAKS_RPM, SweepSettings
 
 # Fig. 15: the paper's attribution of each peak to a Table 4 order.
 PAPER_PEAK_ORDER = {993.0: 1, 1986.0: 5, 4021.0: 9, 7097.0: 10, 14244.0: 14}
@@ -209,7 +209,21 @@ def _check_sentence(R) -> str:
             + f". The largest change, {100 * d[k]:.0f} % at {sp.speeds_rpm[k]:.0f} rpm, is "
             + ("between two periodic responses (coexisting attractors)" if both[k]
                else "where the response is not periodic within the cap (chaotic or "
-                    "slowly settling)") + ".\n")
+                    "slowly settling)") + ". " + _slow_sentence(R) + "\n")
+
+
+def _slow_sentence(R) -> str:
+    rpm, pts = R["slow"]
+    p = R["params"]["paper"]
+    z = [(m.frequency_hz, modal_damping_ratio(p, m)) for m in R["modal"]["modal"].modes]
+    light = [(f, x) for f, x in z if 1e-9 < x < 2e-3]
+    txt = ", ".join(f"{f:.0f} Hz ζ = {x:.1e}" for f, x in light)
+    return (f"At {rpm:.0f} rpm the mesh-averaged DTE fluctuation after "
+            + ", ".join(f"{n} cycles is {v * 1e6:.1f} µm" for n, v in pts)
+            + ": the response there keeps changing over thousands of mesh cycles, so its "
+            "RMS depends on the transient allowed. The meshes barely damp some modes of "
+            f"this estimate ({txt}; bearings carry no damping in the paper's model), and "
+            "the backlash nonlinearity can feed them slowly.")
 
 
 def _idler_sentence(R) -> str:
@@ -246,6 +260,7 @@ def _sweep_section(R, rel, gaps):
         if fa is not None:
             gaps.append((f"Fig. 15 peak {t:g} rpm", f"{t:g} rpm", f"{fa:.0f} rpm",
                          abs(fa / t - 1), "see Sect. 3"))
+    ss = SweepSettings()
     worst_o = max(PAPER_PEAK_ORDER.values(), key=lambda o: abs(mp[o]["rel_error"]))
     worst_txt = (f"of the peaks' orders, order {worst_o} is fitted worst, "
                  f"{100 * mp[worst_o]['rel_error']:+.1f} %")
@@ -262,12 +277,14 @@ def _sweep_section(R, rel, gaps):
     kb, kh = int(np.argmax(lb)), int(np.argmax(lh))
     s = ["## 3. Speed sweep (Fig. 15)\n",
          f"400 speeds 200–20 000 rpm in the paper; here {len(sp.speeds_rpm)} speeds, each run "
-         f"from the static equilibrium to a periodic steady state (tolerance 1 %, cap 600 mesh "
-         f"cycles) and 32 recorded cycles, 8 samples per mesh period. Wall time on this "
+         f"from the static equilibrium until every mesh's DTE repeats after p mesh cycles "
+         f"(p = 1..8) within {100 * ss.tol:g} % of its own peak-to-peak, or to a cap of "
+         f"{ss.max_cycles} cycles, then {ss.record_cycles} recorded cycles at "
+         f"{ss.samples_per_cycle} samples per mesh period. Wall time on this "
          f"machine: **{sp.wall_s:.1f} s** (paper variant), {so.wall_s:.1f} s (opposed), on "
          f"{sp.workers or 2} processes; {sp.n_settled} of {len(sp.speeds_rpm)} speeds "
-         f"periodic (the rest quasi-periodic or chaotic within the cap; their RMS is over the "
-         f"recorded window). The paper needed about 5 minutes per speed.\n",
+         f"periodic (the rest chaotic, quasi-periodic or still settling at the cap; their RMS "
+         f"is over the recorded window). The paper needed about 5 minutes per speed.\n",
          _check_sentence(R),
          "Peaks: the nearest local maximum of the mesh-averaged RMS curve to each of the "
          "paper's peaks, with its prominence (share of the median RMS):\n",

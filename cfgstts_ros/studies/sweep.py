@@ -25,10 +25,10 @@ PAPER_PEAKS_RPM = (993.0, 1986.0, 4021.0, 7097.0, 14244.0)
 class SweepSettings:
     samples_per_cycle: int = 8
     min_cycles: int = 60
-    max_cycles: int = 600
+    max_cycles: int = 1500
     block_cycles: int = 40
     record_cycles: int = 32
-    tol: float = 1e-2
+    tol: float = 2e-2
 
 
 @dataclass

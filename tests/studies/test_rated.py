@@ -32,8 +32,10 @@ def test_mean_moment_balance_over_whole_periods(rated):
     F = rec.contact_force_N.mean(axis=0)
     assert rp * (F[0] + F[5]) == pytest.approx(T[0], rel=2e-3)
     assert rp * (F[1] + F[6]) == pytest.approx(T[1], rel=2e-3)
-    # idlers carry no torque: their two meshes balance
-    assert F[2] + F[7] == pytest.approx(0.0, abs=2e-3 * abs(F[2]))
+    # idlers carry no torque: their two meshes balance (to the same share of the force
+    # an input torque puts through a pinion)
+    assert F[2] + F[7] == pytest.approx(0.0, abs=2e-3 * T[0] / rp)
+    assert F[3] + F[8] == pytest.approx(0.0, abs=2e-3 * T[0] / rp)
     # the tail delivers its load torque
     assert -rp * (F[4] + F[9]) == pytest.approx(p.rated.load_torque_Nm[1], rel=5e-3)
 
