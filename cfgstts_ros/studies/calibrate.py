@@ -198,8 +198,8 @@ def calibrate(base: ModelParams, target_hz=PAPER_TABLE4_HZ, fit: dict | None = N
     if len(target) > n_model:
         raise StudyError(f"{len(target)} target frequencies but the model has only "
                          f"{n_model} distinct non-zero roots")
-    if int(starts) < 1:
-        raise StudyError(f"starts: got {starts}, allowed: >= 1")
+    if int(starts) < 1 or int(screen) < int(starts):
+        raise StudyError(f"starts/screen: got {starts}/{screen}, allowed: 1 <= starts <= screen")
     lo = np.log([fit[n][0] for n in names])
     hi = np.log([fit[n][1] for n in names])
     t0 = time.perf_counter()
@@ -295,7 +295,10 @@ def add_arguments(ap) -> None:
                          "inertias, shaft inertia, k_t)")
     ap.add_argument("--bound", action="append", default=None, metavar="FIELD=LO:HI",
                     help="bounds of a fitted parameter (repeatable)")
-    ap.add_argument("--starts", type=int, default=12, help="random starts")
+    ap.add_argument("--screen", type=int, default=160,
+                    help="random starts screened with short local fits")
+    ap.add_argument("--starts", type=int, default=8,
+                    help="best screened starts fitted fully (and hopped from)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--write", metavar="YAML", default=None,
                     help="fitted model file (default <out>/fitted_model.yaml)")
@@ -309,7 +312,7 @@ def main(args, p: ModelParams) -> int:
     missing = [n for n, b in fit.items() if b is None]
     if missing:
         raise StudyError(f"no default bounds for {missing}; give --bound NAME=LO:HI")
-    res = calibrate(p, target, fit, starts=args.starts, seed=args.seed,
+    res = calibrate(p, target, fit, starts=args.starts, screen=args.screen, seed=args.seed,
                     workers=args.workers, progress=not args.quiet)
     d = out_dir(args.out, "calibrate")
     path = write_model(res, args.write or d / "fitted_model.yaml",

@@ -133,6 +133,16 @@ def _rated_section(R, rel, gaps):
                      _pct(ra["peak_abs_force_N"], PAPER_PEAK_FORCE_N[m]),
                      f"{rb['peak_abs_force_N'] / 1e3:.1f}",
                      f"{100 * ra['gap_fraction']:.0f} / {100 * ra['back_flank_fraction']:.0f}"])
+    for m in (61, 71, 63, 73, 65, 75):
+        lo, hi = PAPER_DTE_RANGE_M[m]
+        r = a["meshes"][m]
+        dev = max(abs(r["dte_min_m"] - lo), abs(r["dte_max_m"] - hi)) / (hi - lo)
+        gaps.append((f"Fig. 10 DTE range δ{m} (end-point error / paper span)",
+                     f"{lo * 1e6:g} … {hi * 1e6:g} µm",
+                     f"{r['dte_min_m'] * 1e6:.0f} … {r['dte_max_m'] * 1e6:.0f} µm", dev,
+                     {63: "idler rattles across the backlash (Fig. 8 harmonics, Table 2)",
+                      73: "idler rattle; ours signed (back flank), the text's positive"}.get(
+                         m, "Fig. 8 harmonics and Table 2 missing")))
     for m in (61, 71, 63, 65, 75):
         gaps.append((f"Fig. 12 peak force F{m}", f"{PAPER_PEAK_FORCE_N[m] / 1e3:g} kN",
                      f"{a['meshes'][m]['peak_abs_force_N'] / 1e3:.1f} kN",
@@ -193,6 +203,11 @@ def _rated_section(R, rel, gaps):
          _fig(rel, "rated_opposed_forces.png", "Fig. 12, opposed variant"),
          _fig(rel, "rated_opposed_twist_lsc.png", "Figs. 11 and 14, opposed variant")]
     return "\n".join(s)
+
+
+def _strong(near) -> str:
+    hits = [f"{t:g}" for t, f, pr in near if pr is not None and pr >= 0.5]
+    return (f"{len(hits)} ({', '.join(hits)} rpm)" if hits else "none")
 
 
 def _check_sentence(R) -> str:
@@ -291,7 +306,11 @@ def _sweep_section(R, rel, gaps):
          table(["paper peak rpm", "paper's order", "our n (paper)", "our peak", "diff",
                 "prominence", "our n (opposed)", "opposed peak", "diff"], rows),
          f"Prominent peaks of ours (paper variant, by prominence): "
-         f"{', '.join(f'{x:.0f}' for x in sp.peaks_rpm)} rpm.\n",
+         f"{', '.join(f'{x:.0f}' for x in sp.peaks_rpm)} rpm. The speed step is "
+         f"{np.diff(sp.speeds_rpm).mean():.1f} rpm. Of the paper's five, "
+         f"{_strong(R['sweep_paper_near'])} have a strong counterpart (prominence >= 50 %) "
+         "in ours; a match with a prominence of a few % is a small bump near the paper's "
+         "speed, weak evidence on its own.\n",
          "Why: a resonance peak sits at a critical speed of the model, so the peaks move "
          f"with the Table 4 fit ({worst_txt}); backlash softens the strong ones, moving them "
          f"below the critical speed (tested; order 9: peak {soft_txt}). The paper attributes "
@@ -429,7 +448,7 @@ def render(R: dict, fig_rel: str = "figures") -> str:
             "mesh cycles after its start.\n",
             "## Largest gaps (paper variant)\n",
             table(["quantity", "paper", "ours", "rel. gap", "main reason"],
-                  [[g[0], g[1], g[2], f"{100 * g[3]:.0f} %", g[4]] for g in gaps[:10]]),
+                  [[g[0], g[1], g[2], f"{100 * g[3]:.0f} %", g[4]] for g in gaps[:12]]),
             "What would close them: the paper's Table 2 (removes the estimate and its "
             "non-uniqueness), Fig. 8's harmonic amplitudes and phases (the fluctuations, "
             "the idler rattle and the superharmonic 993 rpm peak), and the paper's initial "
