@@ -35,6 +35,8 @@ from cfgstts_ros.ros.conversions import column_label, multiarray_layout
 from cfgstts_ros.ros.outputs import DEFAULT_QOS, OutputError, OutputSink
 from cfgstts_ros.ros.status import LoopWindow, summarize
 
+RESET = "reset"   # queue entry of a ~/reset request, between the commands
+
 COMMAND_TOPICS = (("input_torque", "~/cmd/input_torque", Float64MultiArray),
                   ("load_torque", "~/cmd/load_torque", Float64MultiArray),
                   ("speed", "~/cmd/speed", Float64))
@@ -83,7 +85,7 @@ class GearboxNode(Node):
             raise StartupError(str(exc)) from None
 
         self._lock = threading.Lock()        # sim, counters and command state
-        self._pending = collections.deque()  # (kind, msg, received_wall_ns)
+        self._pending = collections.deque()  # (kind | RESET, msg, received_wall_ns)
         for kind, name, mtype in COMMAND_TOPICS:
             sub = self.create_subscription(
                 mtype, name, lambda m, k=kind: self._pending.append((k, m, time.time_ns())),
@@ -144,15 +146,29 @@ class GearboxNode(Node):
 
     # -- executor-thread callbacks ---------------------------------------------------
     def _on_reset(self, request, response):
-        with self._lock:
-            self._offset_samples += self._model_samples()
-            self.sim.reset()
-            at = self.sim_ns
-        self._emit_event({"event": "reset", "sim_time_ns": at})
+        # Queued behind the commands received before it, so that "command, then reset"
+        # ends in the initial state; the loop thread does it at the next chunk boundary.
+        done, box = threading.Event(), {}
+        self._pending.append((RESET, (done, box), time.time_ns()))
+        self._wake.set()
+        end = time.monotonic() + 5.0
+        while not done.wait(0.05):
+            if self._stop.is_set() or time.monotonic() > end:
+                response.success = False
+                response.message = "reset not done: the node is stopping or its loop is stuck"
+                return response
         response.success = True
-        response.message = f"reset to the initial state at sim time {at / 1e9:.6f} s"
+        response.message = f"reset to the initial state at sim time {box['sim_time_ns'] / 1e9:.6f} s"
         self.get_logger().info(response.message)
         return response
+
+    def _do_reset(self, request_wall_ns: int) -> int:
+        """Back to the initial state, sim time going on (loop thread, lock held)."""
+        self._offset_samples += self._model_samples()
+        self.sim.reset()
+        at = self.sim_ns
+        self._emit_event({"event": "reset", "sim_time_ns": at}, request_wall_ns)
+        return at
 
     def _on_set_paused(self, request, response):
         with self._lock:
@@ -171,8 +187,9 @@ class GearboxNode(Node):
                 self._wake.set()
         return SetParametersResult(successful=True)
 
-    def _emit_event(self, event: dict) -> None:
-        self.sink.publish_event(json.dumps(event, sort_keys=True), int(event["sim_time_ns"]))
+    def _emit_event(self, event: dict, wall_ns: int | None = None) -> None:
+        self.sink.publish_event(json.dumps(event, sort_keys=True), int(event["sim_time_ns"]),
+                                wall_ns)
 
     # -- loop thread -----------------------------------------------------------------
     def start(self) -> None:
@@ -214,6 +231,8 @@ class GearboxNode(Node):
                 next_status = now + v["status_period_s"]
                 self._print_status(now)
             if self.paused or self.sim.status.name != "RUNNING":
+                with self._lock:   # resets (and commands, for the next chunk) still apply
+                    self._apply_commands(self.sim_ns)
                 self._wake.wait(0.05)
                 self._wake.clear()
                 anchor_wall, anchor_samples, anchor_rtf = time.monotonic(), self.sim_samples, self.rtf
@@ -286,9 +305,16 @@ class GearboxNode(Node):
             self._publish_diagnostics(time.monotonic())
 
     def _apply_commands(self, apply_ns: int) -> None:
-        """Validate and apply every queued command (caller holds the lock)."""
+        """Validate and apply every queued command and reset, in arrival order (caller
+        holds the lock). apply_ns: the sim time they take effect at (a reset does not
+        move it: sim time goes on)."""
         while self._pending:
             kind, msg, recv_ns = self._pending.popleft()
+            if kind == RESET:
+                done, box = msg
+                box["sim_time_ns"] = self._do_reset(recv_ns)
+                done.set()
+                continue
             try:
                 if kind == "speed":
                     value = cmds.validate_command(kind, msg.data, self.limits)

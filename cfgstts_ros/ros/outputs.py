@@ -201,12 +201,14 @@ class OutputSink:
             raise OutputError(f"cannot start the Rerun mirror (rerun:={values['rerun']}): {exc}") from None
 
     # -- per chunk -----------------------------------------------------------------------
-    def _emit_raw(self, key: str, data: bytes, sim_ns: int) -> None:
-        """Publish serialized bytes on ``key``'s topic and record the same bytes."""
+    def _emit_raw(self, key: str, data: bytes, sim_ns: int, wall_ns: int | None = None) -> None:
+        """Publish serialized bytes on ``key``'s topic and record the same bytes
+        (publish time = wall_ns, default now)."""
         self.pubs[key].publish(data)
         ch, rec = self._channels.get(key), self.recorder   # the disk guard may stop it
         if ch is not None and rec is not None:
-            rec.write(ch, data, self._epoch_ns + sim_ns, time.time_ns())
+            rec.write(ch, data, self._epoch_ns + sim_ns,
+                      time.time_ns() if wall_ns is None else int(wall_ns))
 
     def _emit(self, key: str, msg, sim_ns: int) -> None:
         """Publish a message object (serialized once, for the wire and the recording)."""
@@ -244,8 +246,11 @@ class OutputSink:
     def publish_diagnostics(self, msg: DiagnosticArray, sim_ns: int) -> None:
         self._emit("diagnostics", msg, sim_ns)
 
-    def publish_event(self, event_json: str, sim_ns: int) -> None:
-        self._emit("events", String(data=event_json), sim_ns)
+    def publish_event(self, event_json: str, sim_ns: int, wall_ns: int | None = None) -> None:
+        """~/events. A reset is recorded with the wall time its request was received as
+        publish time, so that at one log time, publish time orders it among the commands
+        (whose publish time is their receipt) exactly as the node applied them."""
+        self._emit_raw("events", serialize_message(String(data=event_json)), sim_ns, wall_ns)
 
     def record_command(self, key: str, msg, apply_ns: int, received_wall_ns: int) -> None:
         """Record a command as received, at the sim time it is applied (accepted or not)."""

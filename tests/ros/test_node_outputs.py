@@ -174,3 +174,33 @@ def test_behind_real_time_is_reported_and_no_data_is_dropped(gearbox, ros_probe)
     assert 0 < float(v["real_time_factor_achieved"]) < 100.0
     assert probe.count(cf) > 20
     assert_contiguous(probe.messages(cf))
+
+
+def test_reset_comes_after_the_commands_received_before_it(gearbox, ros_probe):
+    """Paused: a load command is received (queued for the next chunk), then a reset is
+    requested. On resume the gearbox is in the initial state, not under the command."""
+    from sensor_msgs.msg import JointState as JS
+    probe = ros_probe()
+    op, cf = f"{NS}/operating_point", f"{NS}/contact_force"
+    probe.subscribe(op, JS)
+    probe.subscribe(cf, Float64MultiArray)
+    node = gearbox("-p", "ramp_s:=0.0")
+    assert probe.wait_for(lambda: probe.count(op) >= 5, 60), node.output()
+    assert probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=True)).success
+    pub = probe.publisher(f"{NS}/cmd/load_torque", Float64MultiArray)
+    assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(Float64MultiArray(data=[15000.0, 1130.0]))
+    assert pub.wait_for_all_acked(rclpy_duration(5.0))          # the node has it
+    r = probe.call(Trigger, f"{NS}/reset", Trigger.Request())
+    assert r is not None and r.success, r
+    assert probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=False)).success
+    n = probe.count(op)
+    assert probe.wait_for(lambda: probe.count(op) >= n + 10, 10)
+    loads = [m.effort[2] for m in probe.messages(op)[n:]]
+    assert set(loads) == {19530.0}, loads
+    assert_contiguous(probe.messages(cf))
+
+
+def rclpy_duration(seconds: float):
+    from rclpy.duration import Duration
+    return Duration(nanoseconds=int(seconds * 1e9))
