@@ -32,17 +32,27 @@ def _in_window(frac, win):
     return ((frac >= a) & (frac <= b)) | ((frac + 1.0 >= a) & (frac + 1.0 <= b))
 
 
+def window_peaks(rec, speed_rpm: float, zp: int, windows_s=PAPER_WINDOWS_S,
+                 shift_s: float = 0.0) -> list:
+    """Max face-gear LSC (left input) of a steady record in each time window (s, the
+    paper's by default, optionally shifted by shift_s), read as mesh-phase windows."""
+    frac = rec.mesh_phase_rad / (2 * np.pi)
+    fl = rec.lsc[:, FACE_LEFT]
+    out = []
+    for w in window_fractions(speed_rpm, zp, [(a + shift_s, b + shift_s)
+                                              for a, b in windows_s]):
+        sel = _in_window(frac, w) & np.isfinite(fl)
+        out.append(float(np.max(fl[sel])) if sel.any() else float("nan"))
+    return out
+
+
 def lsc_summary(rec, speed_rpm: float, zp: int) -> dict:
     """Face-gear (left input) LSC statistics of a steady record; its peaks in the paper's
     two windows (the max over every recorded cycle); input and idler LSC; gaps."""
     lsc = rec.lsc
-    frac = rec.mesh_phase_rad / (2 * np.pi)
     fl = lsc[:, FACE_LEFT]
     wins = window_fractions(speed_rpm, zp)
-    peaks = []
-    for w in wins:
-        sel = _in_window(frac, w) & np.isfinite(fl)
-        peaks.append(float(np.max(fl[sel])) if sel.any() else float("nan"))
+    peaks = window_peaks(rec, speed_rpm, zp)
     cs = rec.contact_state
     out = {"face_left_window_a_max": peaks[0], "face_left_window_b_max": peaks[1],
            "window_fractions": wins}

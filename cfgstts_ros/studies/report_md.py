@@ -12,6 +12,7 @@ import numpy as np
 from cfgstts_ros.model import MESH_IDS, PAPER_TABLE4_HZ
 
 from .calibrate import _get
+from .loadshare import window_peaks
 from .modal import PAPER_TABLE4_RPM
 from .rated import (PAPER_DTE_RANGE_M, PAPER_FACE_LSC, PAPER_IDLER_LSC_MEAN,
                     PAPER_INPUT_LSC_MEAN, PAPER_MEAN_FORCE_61_N, PAPER_PEAK_FORCE_N,
@@ -384,6 +385,37 @@ def _findings(R):
     return f
 
 
+def _phase_origin_sentence(R) -> str:
+    """The paper does not state its mesh-phase origin: how well do its LSC peaks match
+    ours with the windows as stated, and with one common time shift of both windows?"""
+    pairs = []
+    for name in ("backlash_cases", "backlash_series", "shaft_stiffness", "mesh_stiffness",
+                 "phase"):
+        res = R[f"{name}_paper"]
+        for c, st in zip(res.cases, res.states):
+            if c.paper_peaks:
+                pairs.append((c, st, res.speed_rpm))
+    tm = 60.0 / (R["params"]["paper"].rated.speed_rpm * R["params"]["paper"].geometry.pinion_teeth)
+
+    def rms(shift):
+        e = [ours - pk for c, st, sp in pairs
+             for ours, pk in zip(window_peaks(st.record, sp, c.params.geometry.pinion_teeth,
+                                              shift_s=shift), c.paper_peaks)
+             if pk is not None and np.isfinite(ours)]
+        return float(np.sqrt(np.mean(np.square(e)))) if e else float("nan"), len(e)
+
+    shifts = np.linspace(0.0, tm, 60, endpoint=False)
+    vals = [rms(x)[0] for x in shifts]
+    k = int(np.nanargmin(vals))
+    r0, n = rms(0.0)
+    return (f"The paper does not state its time or phase origin. Over the {n} LSC peaks it "
+            f"quotes (Figs. 20–24), ours differ by {r0:.2f} RMS with the windows as stated; "
+            f"the best single time shift of both windows ({1e6 * shifts[k]:.0f} µs, "
+            f"{shifts[k] / tm:.2f} of a mesh period) gives {vals[k]:.2f} RMS, the worst "
+            f"{np.nanmax(vals):.2f}. A shift is not fitted anywhere else; it only bounds "
+            "how much of the gap the unknown origin can explain.\n")
+
+
 def _series_section(R, rel, gaps):
     s = ["## 4. Parameter studies (Figs. 19–24)\n",
          "Face-gear LSC at the left input over one response period. The paper quotes its "
@@ -407,6 +439,7 @@ def _series_section(R, rel, gaps):
                              f"{x['face_left_window_a_max']:.2f}",
                              abs(x["face_left_window_a_max"] / c.paper_peaks[0] - 1),
                              "unsettled paper response; Fig. 8 harmonics, Table 2"))
+    s.append(_phase_origin_sentence(R))
     s.append("**The paper's findings, read off ours:**\n")
     s += [f"- {x}" for x in _findings(R)]
     s.append("\nWhy: the LSC peaks measure how close one of a pinion's two meshes comes to "
