@@ -58,7 +58,8 @@ class FitResult:
     wall_s: float
 
 
-def _get(p: ModelParams, name: str) -> float:
+def get_value(p: ModelParams, name: str) -> float:
+    """The value of a dotted field, e.g. get_value(p, "support.pinion_z_N_m")."""
     sec, key = name.split(".")
     return float(getattr(getattr(p, sec), key))
 
@@ -100,7 +101,7 @@ class Spectrum:
                  zero_hz: float = 1e-3):
         self.base, self.names = base, tuple(names)
         self.rel_tol, self.zero_hz = rel_tol, zero_hz
-        v0 = np.array([_get(base, n) for n in self.names])
+        v0 = np.array([get_value(base, n) for n in self.names])
         K0, m0 = self._km(v0)
         self.keep = np.flatnonzero(np.abs(K0).sum(axis=0) > 0)
         Ki, mi = [], []
@@ -318,7 +319,7 @@ def main(args, p: ModelParams) -> int:
     path = write_model(res, args.write or d / "fitted_model.yaml",
                        f"from {args.targets or 'Table 4'}")
     print_table(["parameter", "fitted", "shipped", "lower", "upper"],
-                [[n, v, _get(p, n), fit[n][0], fit[n][1]] for n, v in zip(res.names, res.values)])
+                [[n, v, get_value(p, n), fit[n][0], fit[n][1]] for n, v in zip(res.names, res.values)])
     print_table(["target Hz", "model Hz", "error %"],
                 [[t, m, 100 * e] for t, m, e in zip(res.target_hz, res.model_hz, res.rel_error)])
     print(f"RMS {100 * res.rms_rel_error:.3f} %, worst {100 * np.max(np.abs(res.rel_error)):.3f} %"

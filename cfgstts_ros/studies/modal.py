@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from cfgstts_ros.model import (DOF_NAMES, PAPER_TABLE4_HZ, ModelParams, match_frequencies,
+from cfgstts_ros.model import (PAPER_TABLE4_HZ, ModelParams, match_frequencies,
                                modal_analysis)
 
 from .common import out_dir, print_table, pyplot, write_csv, write_json

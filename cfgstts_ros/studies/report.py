@@ -19,7 +19,7 @@ import numpy as np
 from cfgstts_ros.model import ModelParams, modal_analysis
 
 from . import backlash, phase, stiffness
-from .calibrate import DEFAULT_FIT, FIG11_KT_BOUNDS, _get, calibrate, write_model
+from .calibrate import DEFAULT_FIT, FIG11_KT_BOUNDS, get_value, calibrate, write_model
 from .modal import modal_table, save_modal
 from .rated import plot_rated, run_rated, summarize
 from .common import run_steady
@@ -56,7 +56,7 @@ def run_all(p: ModelParams, fig_dir: Path, *, workers=None, quiet=False,
     rec = calibrate(p, own, seed=1, workers=workers, progress=prog, **cal_kw)
     R["recovery"] = {"names": rec.names, "rms": rec.rms_rel_error,
                      "max_param_dev": float(np.max(np.abs(
-                         rec.values / np.array([_get(p, n) for n in rec.names]) - 1))),
+                         rec.values / np.array([get_value(p, n) for n in rec.names]) - 1))),
                      "n_targets": len(own)}
     po0 = p.replace({"geometry": {"variant": "opposed"}})
     R["modal_opposed_unfitted"] = modal_table(po0)

@@ -11,13 +11,13 @@ import numpy as np
 
 from cfgstts_ros.model import MESH_IDS, PAPER_TABLE4_HZ
 
-from .calibrate import _get
+from .calibrate import get_value
 from .loadshare import window_peaks
 from .modal import PAPER_TABLE4_RPM
 from .rated import (PAPER_DTE_RANGE_M, PAPER_FACE_LSC, PAPER_IDLER_LSC_MEAN,
                     PAPER_INPUT_LSC_MEAN, PAPER_MEAN_FORCE_61_N, PAPER_PEAK_FORCE_N,
                     PAPER_TWIST_RAD)
-from .sweep import PAPER_PEAKS_RPM, SweepSettings
+from .sweep import SweepSettings
 
 # Fig. 15: the paper's attribution of each peak to a Table 4 order.
 PAPER_PEAK_ORDER = {993.0: 1, 1986.0: 5, 4021.0: 9, 7097.0: 10, 14244.0: 14}
@@ -109,7 +109,7 @@ def _modal_section(R, rel, gaps):
          "3.5–3.7 mrad at 2136 N·m; the other bounds are generic):\n",
          table(["parameter", "shipped estimate", "cold-start fit (paper)",
                 "cold-start fit (opposed)", "bounds"],
-               [[n, f"{_get(R['params']['paper'], n):.4g}", f"{v:.4g}", f"{w:.4g}",
+               [[n, f"{get_value(R['params']['paper'], n):.4g}", f"{v:.4g}", f"{w:.4g}",
                  f"{R['fit_bounds'][n][0]:.3g} … {R['fit_bounds'][n][1]:.3g}"]
                 for n, v, w in zip(fp.names, fp.values, fo.values)]),
          _fig(rel, "modal_table4.png", "Table 4 vs model"),

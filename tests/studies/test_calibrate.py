@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from cfgstts_ros.model import load_params, modal_analysis
-from cfgstts_ros.studies.calibrate import (DEFAULT_FIT, Spectrum, StudyError, _get,
+from cfgstts_ros.studies.calibrate import (DEFAULT_FIT, Spectrum, StudyError, get_value,
                                            calibrate, read_targets, with_values,
                                            write_model)
 
@@ -15,7 +15,7 @@ def test_fast_spectrum_equals_modal_analysis():
     assert sp.linear
     rng = np.random.default_rng(5)
     for _ in range(3):
-        v = np.array([_get(p, n) for n in names]) * np.exp(rng.uniform(-1, 1, len(names)))
+        v = np.array([get_value(p, n) for n in names]) * np.exp(rng.uniform(-1, 1, len(names)))
         ref = modal_analysis(with_values(p, names, v)).distinct_hz
         assert np.allclose(sp(v), ref, rtol=1e-10)
 
@@ -54,7 +54,7 @@ def test_table4_from_a_cold_start_within_two_percent(tmp_path):
     path = write_model(r, tmp_path / "fit.yaml")
     q = load_params(path)
     for n, v in zip(r.names, r.values):
-        assert _get(q, n) == pytest.approx(v, rel=1e-12)
+        assert get_value(q, n) == pytest.approx(v, rel=1e-12)
     assert modal_analysis(q).distinct_hz == pytest.approx(modal_analysis(r.params).distinct_hz)
 
 

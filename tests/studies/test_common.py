@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from cfgstts_ros.model import ModelError, load_params
+from cfgstts_ros.model import load_params
 from cfgstts_ros.model.modal import rk4_stability_limit_s
 from cfgstts_ros.model.topology import assemble
 from cfgstts_ros.studies.common import (StudyError, detect_period, parallel_map,
