@@ -65,6 +65,9 @@ def main(argv=None) -> int:
     except (StudyError, ModelError) as e:
         print(f"study {args.study}: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:            # e.g. `modal --json | head`: the reader left
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -89,8 +89,9 @@ def nearest_peaks(res: "SweepResult", targets=PAPER_PEAKS_RPM, rel_prominence=0.
     sp, pr = find_rms_peaks(res.speeds_rpm, res.rms_dte_m, max_peaks=1000,
                             rel_prominence=rel_prominence, with_prominence=True)
     out = []
+    lo, hi = res.speeds_rpm.min(), res.speeds_rpm.max()
     for t in targets:
-        if len(sp) == 0:
+        if len(sp) == 0 or not lo <= t <= hi:        # nothing found, or not swept
             out.append((float(t), None, None))
             continue
         k = int(np.argmin(np.abs(sp - t)))
