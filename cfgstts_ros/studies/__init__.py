@@ -13,7 +13,8 @@ import sys as _sys
 if "numpy" not in _sys.modules:
     for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         _os.environ.setdefault(_v, "1")
-from .calibrate import DEFAULT_FIT, FitResult, Spectrum, calibrate, read_targets, write_model
+from .calibrate import (DEFAULT_FIT, FitResult, Spectrum, calibrate, default_fit, read_targets,
+                        write_model)
 from .common import (SteadyState, StudyError, detect_period, parallel_map, run_steady,
                      synchronous_simulator)
 from .modal import modal_table

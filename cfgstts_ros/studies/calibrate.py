@@ -38,6 +38,19 @@ DEFAULT_FIT = {
     "shaft.torsional_stiffness_Nm_rad": (1e4, 1e8),
 }
 
+
+
+def default_fit(p: ModelParams) -> dict:
+    """DEFAULT_FIT with the polar inertias bounded by physics: 0.2 to 5 times a solid
+    disc of the gear's mass at its moment arm (0.5 m r^2), which rules out fits that
+    buy frequency agreement with a pinion many times heavier than its own disc."""
+    g, i = p.geometry, p.inertia
+    disc_p = 0.5 * i.pinion_mass_kg * g.pinion_arm_m ** 2
+    disc_g = 0.5 * i.face_gear_mass_kg * g.face_gear_arm_m ** 2
+    return dict(DEFAULT_FIT, **{"inertia.pinion_polar_kg_m2": (0.2 * disc_p, 5 * disc_p),
+                                "inertia.face_gear_polar_kg_m2": (0.2 * disc_g, 5 * disc_g)})
+
+
 # Fig. 11: the input shafts twist 3.5e-3 .. 3.7e-3 rad under the rated 2136 N m, which
 # bounds k_t when the frequencies alone would let it wander (used by the report).
 FIG11_KT_BOUNDS = (2136.0 / 3.7e-3, 2136.0 / 3.5e-3)
@@ -186,9 +199,9 @@ def calibrate(base: ModelParams, target_hz=PAPER_TABLE4_HZ, fit: dict | None = N
               starts: int = 8, screen: int = 160, samples: int = 8000, hops: int = 2,
               hop_sigma: float = 0.7, seed: int = 0,
               workers: int | None = None, progress: bool = True) -> FitResult:
-    """Fit the parameters of `fit` {dotted name: (lo, hi)} (default DEFAULT_FIT) so the
+    """Fit the parameters of `fit` {dotted name: (lo, hi)} (default default_fit(base)) so the
     model's distinct natural frequencies match target_hz (Hz) one to one."""
-    fit = dict(DEFAULT_FIT if fit is None else fit)
+    fit = dict(default_fit(base) if fit is None else fit)
     names = tuple(fit)
     check_names(names, fit)
     target = np.sort(np.asarray(target_hz, float))
@@ -309,7 +322,7 @@ def main(args, p: ModelParams) -> int:
     target = read_targets(args.targets) if args.targets else np.array(PAPER_TABLE4_HZ)
     extra = parse_bounds(args.bound)
     names = args.fit or list(DEFAULT_FIT)
-    fit = {n: extra.get(n, DEFAULT_FIT.get(n)) for n in names}
+    fit = {n: extra.get(n, default_fit(p).get(n)) for n in names}
     missing = [n for n, b in fit.items() if b is None]
     if missing:
         raise StudyError(f"no default bounds for {missing}; give --bound NAME=LO:HI")

@@ -19,7 +19,8 @@ import numpy as np
 from cfgstts_ros.model import ModelParams, modal_analysis
 
 from . import backlash, phase, stiffness
-from .calibrate import DEFAULT_FIT, FIG11_KT_BOUNDS, get_value, calibrate, write_model
+from .calibrate import (DEFAULT_FIT, FIG11_KT_BOUNDS, calibrate, default_fit, get_value,
+                        write_model)
 from .modal import modal_table, save_modal
 from .rated import plot_rated, run_rated, summarize
 from .common import run_steady
@@ -49,7 +50,7 @@ def run_all(p: ModelParams, fig_dir: Path, *, workers=None, quiet=False,
     save_modal(R["modal"], fig_dir, "modal", "Table 4 vs the model (paper variant, shipped "
                "estimate)")
     # Table 4 fits with k_t held to Fig. 11's twist range (the paper's own data)
-    fit = dict(DEFAULT_FIT, **{"shaft.torsional_stiffness_Nm_rad": FIG11_KT_BOUNDS})
+    fit = dict(default_fit(p), **{"shaft.torsional_stiffness_Nm_rad": FIG11_KT_BOUNDS})
     R["fit_bounds"] = fit
     R["fit_paper"] = calibrate(p, fit=fit, seed=0, workers=workers, progress=prog, **cal_kw)
     own = modal_analysis(p).distinct_hz

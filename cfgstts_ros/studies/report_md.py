@@ -106,7 +106,8 @@ def _modal_section(R, rel, gaps):
          "The Table 4 fit is not unique (different starts reach different parameter sets "
          "at similar RMS), so the estimate is one consistent gearbox, not the paper's.\n",
          "Fitted values (the report's fits hold k_t inside Fig. 11's twist range, "
-         "3.5–3.7 mrad at 2136 N·m; the other bounds are generic):\n",
+         "3.5–3.7 mrad at 2136 N·m, and the gears' polar inertias within 0.2–5 times a "
+         "solid disc of their mass at their moment arm; the other bounds are generic):\n",
          table(["parameter", "shipped estimate", "cold-start fit (paper)",
                 "cold-start fit (opposed)", "bounds"],
                [[n, f"{get_value(R['params']['paper'], n):.4g}", f"{v:.4g}", f"{w:.4g}",

@@ -1,7 +1,7 @@
 # Fitted by python -m cfgstts_ros.studies calibrate
 # targets: 18 frequencies from Table 4 (opposed variant, cold start)
 # fitted: support.pinion_xy_N_m, support.pinion_z_N_m, support.face_gear_xy_N_m, support.face_gear_z_N_m, inertia.pinion_polar_kg_m2, inertia.face_gear_polar_kg_m2, inertia.input_shaft_polar_kg_m2, shaft.torsional_stiffness_Nm_rad
-# RMS error 6.309 %, worst 16.782 %, 24 starts
+# RMS error 13.064 %, worst 41.147 %, 24 starts
 schema_version: 1
 geometry:
   variant: opposed
@@ -11,12 +11,12 @@ geometry:
   face_gear_teeth: 143
   distribution_angle_deg: [245.455, 114.545, 303.375, 56.643, 0.0]
   face_gear_moment_arm: tooth_ratio
-inertia: {pinion_mass_kg: 1.515, face_gear_mass_kg: 27.54, pinion_polar_kg_m2: 0.06714721367410621,
-  face_gear_polar_kg_m2: 0.15877626583447785, pinion_tilt_kg_m2: 0.001225, face_gear_tilt_kg_m2: 0.95,
-  input_shaft_polar_kg_m2: 0.0015493139058875413}
-support: {pinion_xy_N_m: 853047654.7423474, pinion_z_N_m: 9600140953.893364, face_gear_xy_N_m: 354855294.74373055,
-  face_gear_z_N_m: 615557742.0565166}
-shaft: {torsional_stiffness_Nm_rad: 577297.2972972979}
+inertia: {pinion_mass_kg: 1.515, face_gear_mass_kg: 27.54, pinion_polar_kg_m2: 0.001272244367183679,
+  face_gear_polar_kg_m2: 0.7321305633291484, pinion_tilt_kg_m2: 0.001225, face_gear_tilt_kg_m2: 0.95,
+  input_shaft_polar_kg_m2: 9.914071958181566e-05}
+support: {pinion_xy_N_m: 31947998.845107596, pinion_z_N_m: 145515816.85127723, face_gear_xy_N_m: 631220390.367942,
+  face_gear_z_N_m: 1017032217.1835666}
+shaft: {torsional_stiffness_Nm_rad: 577297.2972974516}
 mesh:
   mean_stiffness_N_m: 411780000.0
   stiffness_harmonics_rel:

@@ -82,3 +82,13 @@ def test_bad_fit_requests_name_the_field():
         calibrate(p, fit={"support.pinion_z_N_m": (5.0, 1.0)}, progress=False)
     with pytest.raises(StudyError, match="distinct"):
         calibrate(p, target_hz=np.arange(1, 40) * 100.0, progress=False)
+
+
+def test_default_bounds_hold_inertias_near_a_solid_disc():
+    from cfgstts_ros.studies.calibrate import default_fit
+    p = load_params()
+    b = default_fit(p)
+    disc = 0.5 * p.inertia.pinion_mass_kg * p.geometry.pinion_arm_m ** 2
+    assert b["inertia.pinion_polar_kg_m2"] == pytest.approx((0.2 * disc, 5 * disc))
+    for n, (lo, hi) in b.items():                  # the shipped estimate is admissible
+        assert lo < get_value(p, n) < hi, n
