@@ -38,6 +38,12 @@ os.environ["PYTHONPATH"] = os.pathsep.join(
     [str(REPO)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+# pytest runs with --import-mode=importlib (setup.cfg), which puts no test folder on
+# sys.path: append them (after everything else, so they shadow nothing) for the helper
+# modules next to the tests (recording_helpers, viz_helpers, ...).
+for _d in [REPO / "tests"] + sorted(p for p in (REPO / "tests").iterdir() if p.is_dir()):
+    if _d.name != "__pycache__" and str(_d) not in sys.path:
+        sys.path.append(str(_d))
 
 # Domain ids 1..100 except the defaults of `make run` (42) and .ci/run (77). Linux keeps
 # ids <= 101 on fixed port ranges.
