@@ -40,6 +40,8 @@ venv:
 	if [ -x "$(VENV_ABS)/bin/python" ] && [ "$$(cat "$(STAMP)" 2>/dev/null)" = "$$want" ]; then \
 		echo "venv $(VENV_ABS): up to date"; exit 0; fi; \
 	if [ ! -x "$(VENV_ABS)/bin/python" ]; then \
+		$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { \
+			echo "make: $(PYTHON) is not Python 3.11, which the pinned ROS 2 Jazzy wheels need (cp311); set PYTHON=python3.11"; exit 1; }; \
 		echo "venv $(VENV_ABS): creating with $(PYTHON)"; $(PYTHON) -m venv "$(VENV_ABS)"; fi; \
 	echo "venv $(VENV_ABS): installing requirements.txt"; \
 	"$(VENV_ABS)/bin/python" -m pip install --disable-pip-version-check -q -r requirements.txt; \
