@@ -45,7 +45,8 @@ venv:
 		echo "venv $(VENV_ABS): creating with $(PYTHON)"; $(PYTHON) -m venv "$(VENV_ABS)"; fi; \
 	echo "venv $(VENV_ABS): installing requirements.txt"; \
 	"$(VENV_ABS)/bin/python" -m pip install --disable-pip-version-check -q -r requirements.txt; \
-	echo "$$want" > "$(STAMP)"
+	echo "$$want" > "$(STAMP)"; \
+	"$(VENV_ABS)/bin/rerun" analytics disable >/dev/null 2>&1 || true   # the viewer never phones home
 
 # colcon builds exactly this package (--paths .: never crawl into the venv's share/).
 build: venv
