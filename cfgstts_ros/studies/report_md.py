@@ -373,16 +373,22 @@ def _findings(R):
     kt = R["shaft_stiffness_paper"]
     best = min(zip(kt.cases, kt.summaries), key=lambda cs: cs[1]["face_left_window_a_max"])
     peaks = ", ".join(f"{s['face_left_window_a_max']:.2f}" for s in kt.summaries)
+    pk = [s["face_left_window_a_max"] for s in kt.summaries]
     f.append(f"Fig. 22, paper: an optimal k_t near 6e5 N·m/rad (smallest peak A: 1.98, 2.0, "
-             f"1.85, 1.87, 1.87). Ours: peak A {peaks}, smallest at {best[0].label}.")
+             f"1.85, 1.87, 1.87). Ours: peak A {peaks}, smallest at {best[0].label}; the "
+             f"spread over four decades of k_t is {max(pk) - min(pk):.3f} (paper 0.15).")
     km = R["mesh_stiffness_paper"]
     flat = min(zip(km.cases, km.summaries),
                key=lambda cs: cs[1]["face_gears_left_max"] - cs[1]["face_gears_left_min"])
     f.append(f"Fig. 23, paper: the flattest LSC at 2e8 N/m. Ours: flattest at {flat[0].label}.")
     ph = R["phase_paper"].summaries
+    odd_better = ph[0]["face_gears_left_max"] < ph[1]["face_gears_left_max"]
     f.append(f"Fig. 24, paper: the odd tooth number shares load better. Ours: LSC max odd "
              f"{ph[0]['face_gears_left_max']:.2f} vs even {ph[1]['face_gears_left_max']:.2f}, "
-             f"mean {ph[0]['face_gears_left_mean']:.3f} vs {ph[1]['face_gears_left_mean']:.3f}.")
+             f"mean {ph[0]['face_gears_left_mean']:.3f} vs {ph[1]['face_gears_left_mean']:.3f}: "
+             + ("the same finding." if odd_better else "**the opposite** (with an even Zp "
+                "both pairs of a pinion are excited in phase, so their loads rise and fall "
+                "together instead of alternating)."))
     return f
 
 
