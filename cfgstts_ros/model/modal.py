@@ -109,11 +109,24 @@ def match_frequencies(model_hz, table_hz=PAPER_TABLE4_HZ) -> MatchResult:
                        unmatched_model=un)
 
 
+_STABILITY_CACHE: dict = {}
+
+
 def rk4_stability_limit_s(p: ModelParams) -> float:
     """Largest RK4 step for the undamped highest mode, at peak mesh stiffness, s.
 
-    RK4's stability region reaches 2 sqrt(2) on the imaginary axis.
+    RK4's stability region reaches 2 sqrt(2) on the imaginary axis. Cached per
+    configuration (a sweep builds hundreds of simulators of one gearbox).
     """
+    key = p.config_hash()
+    if key not in _STABILITY_CACHE:
+        if len(_STABILITY_CACHE) > 256:
+            _STABILITY_CACHE.clear()
+        _STABILITY_CACHE[key] = _stability_limit(p)
+    return _STABILITY_CACHE[key]
+
+
+def _stability_limit(p: ModelParams) -> float:
     peak = 1.0 + sum(abs(a) + abs(b) for a, b in p.mesh.stiffness_harmonics_rel)
     w = modal_analysis(p, stiffness_scale=peak).highest_omega_rad_s
     return 2.0 * np.sqrt(2.0) / w

@@ -34,8 +34,17 @@ def vibration_load(p: ModelParams, torques_Nm, asm=None) -> np.ndarray:
 
 
 def static_solution(p: ModelParams, input_torque_Nm=None, load_torque_Nm=None,
-                    max_iter: int = 50) -> StaticSolution:
-    """Static equilibrium: K_lin q + G^T F(q) = Q_vib, phi^T M q = 0, tilts = 0."""
+                    max_iter: int = 100) -> StaticSolution:
+    """Static equilibrium: K_lin q + G^T F(q) = Q_vib, phi^T M q = 0, tilts = 0.
+
+    The equilibrium minimises a convex potential (dead-zone mesh springs), so the
+    active-set iteration is globalised by a backtracking line search on it: each
+    step solves the linear problem of the current contact states and moves toward
+    it only as far as the potential decreases, which cannot cycle (large backlash
+    otherwise makes the idler states toggle). A gear whose meshes are all open is
+    free within its backlash: a vanishing centring stiffness (1e-9 k0 on every mesh)
+    makes the minimiser unique, the gear centred in its gap.
+    """
     a = assemble(p)
     T_in = p.rated.input_torque_Nm if input_torque_Nm is None else input_torque_Nm
     T_ld = p.rated.load_torque_Nm if load_torque_Nm is None else load_torque_Nm
@@ -44,19 +53,34 @@ def static_solution(p: ModelParams, input_torque_Nm=None, load_torque_Nm=None,
     keep = np.array([i for i in range(44) if i not in TILT_DOFS])
     Kl = np.diag(a.k_support) + a.K_shaft
     G = a.G
-    # Initial flanks from the sign of a contact-closed, backlash-free solution.
-    state = np.full(N_MESH, FORWARD, np.int8)
+
+    def states(q):
+        d = G @ q - e0
+        return np.where(d >= b, FORWARD, np.where(d <= -b, BACK, GAP)).astype(np.int8)
+
+    def energy(q):
+        d = G @ q - e0
+        stretch = np.maximum(np.abs(d) - b, 0.0)
+        return (0.5 * q @ Kl @ q + 0.5 * k0 * (stretch @ stretch + _EPS * d @ d)
+                - Qv @ q)
+
+    # start: a contact-closed, backlash-free solution (every mesh on its load's flank)
     q = _solve(Kl, G, a, np.ones(N_MESH), np.zeros(N_MESH), Qv, keep, e0)
     state = np.where(G @ q - e0 >= 0, FORWARD, BACK).astype(np.int8)
     for it in range(1, max_iter + 1):
-        closed = state != GAP
-        s = state.astype(float)
-        q = _solve(Kl, G, a, closed.astype(float), s * b, Qv, keep, e0)
-        d = G @ q - e0
-        new = np.where(d >= b, FORWARD, np.where(d <= -b, BACK, GAP)).astype(np.int8)
+        target = _solve(Kl, G, a, (state != GAP).astype(float), state * b, Qv, keep, e0)
+        new = states(target)
         if np.array_equal(new, state):
+            # polish: centring only where a mesh is open (closed meshes exact)
+            gap = (state == GAP).astype(float)
+            q = _solve(Kl, G, a, 1.0 - gap, state * b, Qv, keep, e0, centre=gap)
             break
-        state = new
+        step, e_now = target - q, energy(q)
+        alpha = 1.0
+        while alpha > 1e-6 and energy(q + alpha * step) > e_now:
+            alpha *= 0.5
+        q = q + alpha * step
+        state = states(q)
     else:
         raise ModelError(f"static solution: contact states did not settle in {max_iter} "
                          f"iterations (last states {state.tolist()})")
@@ -68,11 +92,16 @@ def static_solution(p: ModelParams, input_torque_Nm=None, load_torque_Nm=None,
                           iterations=it)
 
 
-def _solve(Kl, G, a, closed, shift, Qv, keep, e0):
-    """Linear solve with closed meshes k0 (G q - e0 - shift), constraint phi^T M q = 0."""
+_EPS = 1e-9
+
+
+def _solve(Kl, G, a, closed, shift, Qv, keep, e0, centre=None):
+    """Linear solve with closed meshes k0 (G q - e0 - shift) plus the centring
+    stiffness on the meshes in `centre` (default all), constraint phi^T M q = 0."""
     k = a.k0 * closed
-    K = Kl + G.T @ (k[:, None] * G)
-    rhs = Qv + G.T @ (k * (e0 + shift))
+    kc = _EPS * a.k0 * (np.ones(len(closed)) if centre is None else centre)
+    K = Kl + G.T @ ((k + kc)[:, None] * G)
+    rhs = Qv + G.T @ (k * (e0 + shift) + kc * e0)
     Kr = K[np.ix_(keep, keep)]
     c = (a.m * a.phi)[keep]
     n = len(keep)

@@ -53,3 +53,16 @@ def test_static_state_is_an_equilibrium_of_the_dynamics(params):
     q1, v1 = sim.full_state()
     assert np.abs(q1 - q0).max() < 1e-9 * np.abs(q0).max()
     assert np.ptp(res.contact_force_N, axis=0).max() < 1e-3     # N, of 34 kN
+
+
+@pytest.mark.parametrize("half_backlash_m", [30e-6, 40e-6, 60e-6])
+def test_large_backlash_opens_the_idlers_and_still_converges(params, half_backlash_m):
+    """With enough backlash the idlers carry no static load: both their meshes sit
+    in the gap (the idler free, centred), the rest of the gearbox in equilibrium."""
+    st = static_solution(params.replace({"mesh": {"backlash_half_m": half_backlash_m}}))
+    F = st.contact_force_N
+    assert np.abs(F[[2, 3, 7, 8]]).max() < 1e-4 * np.abs(F).max()      # < 4 N of 37 kN
+    assert st.residual < 1e-6 * np.abs(F).max()
+    b = half_backlash_m
+    d = st.deformation_m[[2, 3]]
+    assert np.all(np.abs(d) <= b * (1 + 1e-9))
