@@ -115,6 +115,8 @@ class ResimulationReport:
     recorded_package_version: str
     output: Optional[str] = None
     not_compared: List[str] = field(default_factory=list)
+    #: inputs of the recorded run that re-simulation does not replay (scenario, faults)
+    not_replayed: List[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -123,6 +125,10 @@ class ResimulationReport:
     def causes(self) -> List[str]:
         """What differs from the recorded run besides the outputs (empty = nothing)."""
         out = []
+        if self.not_replayed:
+            out.append("the run had inputs re-simulation does not replay: "
+                       + ", ".join(self.not_replayed) + " (faults and scenarios are applied "
+                       "by the health bench, not re-applied here)")
         if self.config_hash != self.recorded_config_hash:
             out.append(f"model configuration differs (hash {self.config_hash}, recorded "
                        f"{self.recorded_config_hash})")
@@ -282,6 +288,14 @@ def resimulate(path: str, output: Optional[str] = None, *, rtol: float = 1e-9,
         inputs = {run.topic("cmd/" + k) for k in ("input_torque", "load_torque", "speed")} | \
             {run.topic("events")}
         not_compared = sorted(t for t in reader.channels if t not in compared)
+        not_replayed = []
+        if run.params.get("scenario"):
+            not_replayed.append(f"scenario {run.params['scenario']!r}")
+        fault_topic = run.topic("cmd/fault")
+        if fault_topic in reader.channels:
+            n_fault = sum(1 for _ in reader.iter_messages(topics=[fault_topic]))
+            if n_fault:
+                not_replayed.append(f"{n_fault} fault command(s) on {fault_topic}")
         rec = None
         if output:
             rec = McapRecorder(output, metadata={**reader.metadata, "cfgstts_ros_resimulation": {
@@ -316,7 +330,7 @@ def resimulate(path: str, output: Optional[str] = None, *, rtol: float = 1e-9,
             config_hash=mp.config_hash(), recorded_config_hash=run.config_hash,
             package_version=cfgstts_ros.__version__,
             recorded_package_version=run.package_version, output=output,
-            not_compared=not_compared)
+            not_compared=not_compared, not_replayed=not_replayed)
 
 
 def _compare(engine: _Engine, run: RecordedRun, m, d: TopicDiff, tables, mesh_topic,
