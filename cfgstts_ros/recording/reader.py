@@ -269,7 +269,7 @@ class RecordingReader:
         if self._scan is None:
             source = ((ch.id, m) for _, ch, m in self._seeking.iter_messages(
                 topics=None if wanted is None else sorted(wanted),
-                start_time=start_ns, end_time=end_ns, log_time_order=True))
+                starting_at=start_ns, ending_before=end_ns, log_time_order=True))
         else:
             source = self._iter_scanned(wanted, start_ns, end_ns)
         for cid, m in source:
