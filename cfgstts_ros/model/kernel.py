@@ -28,7 +28,7 @@ _INV_2PI = 1.0 / (2.0 * math.pi)
 MODE_PRESCRIBED, MODE_FREE, MODE_GOVERNED = 0, 1, 2
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _ramp(a0, a1, n, n0, nr):
     if nr <= 0 or n >= n0 + nr:
         return a1
@@ -37,7 +37,7 @@ def _ramp(a0, a1, n, n0, nr):
     return a0 + (a1 - a0) * ((n - n0) / nr)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _excite(th, ct, st, wdot, ex, kk, ee, eed):
     """Per-mesh stiffness kk (N/m), TE ee (m) and TE rate eed (m/s).
 
@@ -95,7 +95,7 @@ def _excite(th, ct, st, wdot, ex, kk, ee, eed):
         eed[i] -= amp * sr * wdot / period
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _accel(q, v, kk, ee, eed, out, F, minv, ks, C, kt, c, b, gapdamp, qv):
     """Vibration accelerations `out` (25,) for state (q, v) and mesh excitation."""
     for i in range(10):
@@ -142,7 +142,7 @@ def _accel(q, v, kk, ee, eed, out, F, minv, ks, C, kt, c, b, gapdamp, qv):
         out[10 + s] += tw * minv[10 + s]
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _stage(q, v, qs, vs, acc, vsum, asum, w, hs):
     """Accumulate an RK4 stage (weight w) and form the next stage's state at q + hs."""
     for d in range(q.shape[0]):
@@ -152,7 +152,7 @@ def _stage(q, v, qs, vs, acc, vsum, asum, w, hs):
         vs[d] = v[d] + hs * acc[d]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def run(q, v, rig, n_out, dec, h, n_start,
         mode, zp, theta_wrap, tq0, tq1, tq_n0, tq_nr, om0, om1, om_n0, om_nr,
         P, rvec, gov, minv, ks, C, kt, ex, c, b, gapdamp, qlim,
@@ -275,7 +275,7 @@ def run(q, v, rig, n_out, dec, h, n_start,
     return OK, n_out * dec
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def chunk_outputs(oq, ov, orig, zp, C, ex, c, b, gapdamp, ks, minv, phi_t,
                   F, dte, rate, delta, state, kk, lsc, twist, shaft_w, gear_w, gear_a,
                   support, accel):
@@ -361,7 +361,7 @@ def chunk_outputs(oq, ov, orig, zp, C, ex, c, b, gapdamp, ks, minv, phi_t,
                 accel[o, k, ax] = -(support[o, k, ax] + sg) * minv[g + ax]
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _lsc2(a, b):
     tot = a + b
     if tot > 0.0:
