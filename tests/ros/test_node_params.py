@@ -133,3 +133,31 @@ def test_params_file_applies_in_any_namespace(gearbox, ros_probe, tmp_path):
                    GetParameters.Request(names=["monitor_rate_hz", "speed_rpm"]), timeout_s=60)
     assert r is not None, node.output()
     assert [v.double_value for v in r.values] == [125.0, 7600.0]
+
+
+def test_real_time_factor_changes_while_running(gearbox, ros_probe):
+    """The one writable parameter, set over DDS: the sim clock speeds up accordingly."""
+    from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rosgraph_msgs.msg import Clock
+    from cfgstts_ros.ros.conversions import time_to_ns
+    probe = ros_probe()
+    probe.subscribe("/clock", Clock)
+    node = gearbox("-p", "real_time_factor:=1.0")
+    assert probe.wait_for(lambda: probe.count("/clock") >= 10, 60), node.output()
+
+    def rate(window_s=1.0):
+        probe.clear("/clock")
+        probe.wait_for(lambda: False, window_s)
+        c = probe.stamped("/clock")
+        return (time_to_ns(c[-1][1].clock) - time_to_ns(c[0][1].clock)) / 1e9 / (c[-1][0] - c[0][0])
+    assert rate() == pytest.approx(1.0, rel=0.15)
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=3.0)
+    r = probe.call(SetParameters, "/gearbox/set_parameters",
+                   SetParameters.Request(parameters=[ParamMsg(name="real_time_factor", value=value)]))
+    assert r is not None and r.results[0].successful, r
+    assert rate() == pytest.approx(3.0, rel=0.15)
+    ro = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=5000.0)
+    r = probe.call(SetParameters, "/gearbox/set_parameters",
+                   SetParameters.Request(parameters=[ParamMsg(name="speed_rpm", value=ro)]))
+    assert r is not None and not r.results[0].successful and "read-only" in r.results[0].reason
