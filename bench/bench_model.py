@@ -32,42 +32,39 @@ def _err(F, Fr):
     return float((np.sqrt(np.mean((F - Fr) ** 2, 0)) / np.sqrt(np.mean(Fr ** 2, 0))).max())
 
 
-def kernel_rate(p, sim_s=2.0):
+def kernel_rate(p, sim_s=0.2, repeats=15):
+    """RK4 steps per CPU second of the kernel alone (outputs not computed): best and
+    median of `repeats` windows (this VM's speed varies with its neighbours)."""
+    from cfgstts_ros.model import simulator as S
     sim = Simulator(p)
     sim.step(0.01)                                   # compile / load the cache
-    from cfgstts_ros.model import outputs as O, simulator as S
-    spent = [0.0]
     orig = S.compute_outputs
-
-    def timed(*a):
-        t0 = time.thread_time()
-        r = orig(*a)
-        spent[0] += time.thread_time() - t0
-        return r
-    S.compute_outputs = timed
+    S.compute_outputs = lambda *a: None
     try:
-        t0 = time.thread_time()        # CPU time of this thread: "one core"
-        sim.step(sim_s)
-        wall = time.thread_time() - t0
+        times = []
+        for _ in range(repeats):
+            t0 = time.thread_time()
+            sim.step(sim_s)
+            times.append(time.thread_time() - t0)
     finally:
         S.compute_outputs = orig
     steps = sim_s / sim.dt_s
-    return steps / (wall - spent[0]), sim.dt_s, spent[0] / sim_s
+    return steps / min(times), steps / float(np.median(times)), sim.dt_s
 
 
-def rtf_rated(p, sim_s=3.0, chunk_s=0.02):
+def rtf_rated(p, sim_s=1.0, chunk_s=0.02, repeats=5):
+    """Real-time factor with every output materialised, 20 ms chunks: best and median
+    over `repeats` runs of sim_s each (wall clock)."""
     sim = Simulator(p)
     sim.step(chunk_s)
     n = int(round(sim_s / chunk_s))
-    t0 = time.perf_counter()
-    c0 = time.thread_time()
-    keep = 0
-    for _ in range(n):
-        r = sim.step(chunk_s)
-        keep += r.contact_force_N.size        # every output is materialised
-    wall = time.perf_counter() - t0
-    cpu = time.thread_time() - c0
-    return sim_s / wall, sim_s / cpu
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            sim.step(chunk_s)
+        walls.append(time.perf_counter() - t0)
+    return sim_s / min(walls), sim_s / float(np.median(walls))
 
 
 def _time_at_error(points, target):
@@ -128,18 +125,20 @@ def vs_scipy(p, window_s=0.01):
 def main():
     p = load_params()
     print("cfgstts_ros model benchmark (one core, rated condition 7600 rpm)", file=sys.stderr)
-    rate, dt, out_cost = kernel_rate(p)
-    print(f"RK4 kernel: {rate / 1e6:.3f} M steps/s at dt = {dt:.4g} s "
-          f"(outputs cost {out_cost:.3f} s per sim s)", file=sys.stderr)
-    rtf, rtf_cpu = rtf_rated(p)
-    print(f"real-time factor at rated with all outputs: {rtf:.1f} wall, {rtf_cpu:.1f} per "
-          f"CPU second (differ when the machine is busy)", file=sys.stderr)
+    rate, rate_med, dt = kernel_rate(p)
+    print(f"RK4 kernel: {rate / 1e6:.3f} M steps/s best, {rate_med / 1e6:.3f} median, at "
+          f"dt = {dt:.4g} s", file=sys.stderr)
+    rtf, rtf_med = rtf_rated(p)
+    print(f"real-time factor at rated with all outputs: {rtf:.1f} best, {rtf_med:.1f} median",
+          file=sys.stderr)
     sim = Simulator(p)
     sim.step(0.01)
     tm = 60.0 / (7600 * 23)
-    t0 = time.perf_counter()
-    sim.step(200 * tm)
-    t200 = time.perf_counter() - t0
+    t200 = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        sim.step(200 * tm)
+        t200 = min(t200, time.perf_counter() - t0)
     print(f"200 mesh cycles: {t200:.4f} s (the paper: about 300 s)", file=sys.stderr)
     t_ours, e_ours, rows = vs_scipy(p)
     ratios = {m: t / t_ours for m, t in rows.items()}
@@ -149,8 +148,9 @@ def main():
     result = {
         "rk4_steps_per_s": rate,
         "dt_s": dt,
+        "rk4_steps_per_s_median": rate_med,
         "rtf_rated": rtf,
-        "rtf_rated_per_cpu_s": rtf_cpu,
+        "rtf_rated_median": rtf_med,
         "load_average_1min": os.getloadavg()[0],
         # conservative headline: scipy on our own compiled right-hand side
         "speedup_vs_solve_ivp": min(ratios["compiled_RK45"], ratios["compiled_DOP853"]),
