@@ -84,6 +84,7 @@ def commands_status(prefix: str, c: dict) -> DiagnosticStatus:
         ("input_torque_Nm", ",".join(_fmt(x) for x in c["input_torque_Nm"])),
         ("load_torque_Nm", ",".join(_fmt(x) for x in c["load_torque_Nm"])),
         ("speed_setpoint_rpm", _fmt(c["speed_rpm"])),
+        ("queued", c.get("queued", 0)),   # received, waiting for the next chunk (paused)
         ("accepted_total", sum(c["accepted"].values())),
         ("rejected_total", sum(c["rejected"].values())),
     ]

@@ -147,12 +147,18 @@ class GearboxNode(Node):
     # -- executor-thread callbacks ---------------------------------------------------
     def _on_reset(self, request, response):
         # Queued behind the commands received before it, so that "command, then reset"
-        # ends in the initial state; the loop thread does it at the next chunk boundary.
+        # ends in the initial state; the loop thread does it at a chunk boundary.
         done, box = threading.Event(), {}
-        self._pending.append((RESET, (done, box), time.time_ns()))
+        entry = (RESET, (done, box), time.time_ns())
+        self._pending.append(entry)
         self._wake.set()
         end = time.monotonic() + 5.0
         while not done.wait(0.05):
+            if self.paused and self._pending and self._pending[0] is not entry:
+                response.success = True
+                response.message = ("reset queued behind commands received before it: done "
+                                    "one chunk after they take effect, once resumed")
+                return response
             if self._stop.is_set() or time.monotonic() > end:
                 response.success = False
                 response.message = "reset not done: the node is stopping or its loop is stuck"
@@ -231,8 +237,9 @@ class GearboxNode(Node):
                 next_status = now + v["status_period_s"]
                 self._print_status(now)
             if self.paused or self.sim.status.name != "RUNNING":
-                with self._lock:   # resets (and commands, for the next chunk) still apply
-                    self._apply_commands(self.sim_ns)
+                with self._lock:   # paused: a reset at the head of the queue still applies;
+                    # stopped (blown up): commands too, so a reset behind them can recover
+                    self._apply_commands(self.sim_ns, resets_only=self.paused)
                 self._wake.wait(0.05)
                 self._wake.clear()
                 anchor_wall, anchor_samples, anchor_rtf = time.monotonic(), self.sim_samples, self.rtf
@@ -262,6 +269,8 @@ class GearboxNode(Node):
                     # the backlog is not made up in a burst.
                     self.overruns_total += 1
                     anchor_wall, anchor_samples = time.monotonic(), self.sim_samples
+            if self.paused:
+                continue   # paused while waiting for this chunk's deadline
             if duration_samples:
                 left = duration_samples - self.sim_samples
                 if left <= 0:
@@ -276,6 +285,8 @@ class GearboxNode(Node):
     def _chunk(self, chunk_s: float) -> None:
         t0 = time.perf_counter()
         with self._lock:
+            if self.paused:   # set under this lock: once ~/set_paused answered, no chunk
+                return
             start_ns = self.sim_ns
             self._apply_commands(start_ns)
             self.health.before_chunk(chunk_s, start_ns)   # health bench: scenario, faults
@@ -304,17 +315,29 @@ class GearboxNode(Node):
                                     "call ~/reset to start again")
             self._publish_diagnostics(time.monotonic())
 
-    def _apply_commands(self, apply_ns: int) -> None:
-        """Validate and apply every queued command and reset, in arrival order (caller
-        holds the lock). apply_ns: the sim time they take effect at (a reset does not
-        move it: sim time goes on)."""
+    def _apply_commands(self, apply_ns: int, resets_only: bool = False) -> None:
+        """Apply the queue in arrival order at a chunk boundary (caller holds the lock).
+
+        apply_ns: the sim time the commands take effect at (a reset does not move it).
+        At one boundary a reset always comes first: a reset queued behind commands
+        waiting for this boundary stays queued for the next one, so those commands are in
+        force for one chunk and a recording never holds a command before a reset at the
+        same sim time (re-simulation applies resets first). resets_only (paused): do a
+        reset at the head of the queue, leave commands for the next chunk."""
+        applied = 0
         while self._pending:
-            kind, msg, recv_ns = self._pending.popleft()
+            kind = self._pending[0][0]
             if kind == RESET:
-                done, box = msg
+                if applied:
+                    return
+                _, (done, box), recv_ns = self._pending.popleft()
                 box["sim_time_ns"] = self._do_reset(recv_ns)
                 done.set()
                 continue
+            if resets_only:
+                return
+            kind, msg, recv_ns = self._pending.popleft()
+            applied += 1
             try:
                 if kind == "speed":
                     value = cmds.validate_command(kind, msg.data, self.limits)
@@ -359,7 +382,8 @@ class GearboxNode(Node):
             c = {"input_torque_Nm": cmd["input_torque_Nm"], "load_torque_Nm": cmd["load_torque_Nm"],
                  "speed_rpm": cmd["speed_rpm"], "accepted": dict(self.accepted),
                  "rejected": dict(self.rejected), "rejected_by_reason": dict(self.rejected_by_reason),
-                 "rejected_window": self.rejected_window, "last_rejection": self.last_rejection}
+                 "rejected_window": self.rejected_window, "last_rejection": self.last_rejection,
+                 "queued": sum(1 for e in list(self._pending) if e[0] != RESET)}
             self.rejected_window = 0
         statuses = [
             diag.simulation_status(prefix, self._sim_snapshot(now)),

@@ -177,28 +177,43 @@ def test_behind_real_time_is_reported_and_no_data_is_dropped(gearbox, ros_probe)
 
 
 def test_reset_comes_after_the_commands_received_before_it(gearbox, ros_probe):
-    """Paused: a load command is received (queued for the next chunk), then a reset is
-    requested. On resume the gearbox is in the initial state, not under the command."""
+    """Paused: a load command is received, then a reset is requested. On resume the
+    command is in force for exactly one chunk (a reset is always first at a chunk
+    boundary), then the gearbox is back in its initial state."""
     from sensor_msgs.msg import JointState as JS
     probe = ros_probe()
     op, cf = f"{NS}/operating_point", f"{NS}/contact_force"
     probe.subscribe(op, JS)
     probe.subscribe(cf, Float64MultiArray)
+    probe.subscribe(f"{NS}/events", String)
     node = gearbox("-p", "ramp_s:=0.0")
     assert probe.wait_for(lambda: probe.count(op) >= 5, 60), node.output()
     assert probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=True)).success
     pub = probe.publisher(f"{NS}/cmd/load_torque", Float64MultiArray)
     assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 10)
+    probe.subscribe("/diagnostics", DiagnosticArray)
     pub.publish(Float64MultiArray(data=[15000.0, 1130.0]))
-    assert pub.wait_for_all_acked(rclpy_duration(5.0))          # the node has it
+    assert pub.wait_for_all_acked(rclpy_duration(5.0))          # delivered to the node
+
+    def queued():   # the node's executor has taken it (diagnostics go on while paused)
+        for d in probe.messages("/diagnostics")[-2:]:
+            s = [x for x in d.status if x.name.endswith("commands")][0]
+            if {kv.key: kv.value for kv in s.values}["queued"] == "1":
+                return True
+        return False
+    assert probe.wait_for(queued, 5)
     r = probe.call(Trigger, f"{NS}/reset", Trigger.Request())
-    assert r is not None and r.success, r
-    assert probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=False)).success
+    assert r is not None and r.success and "queued" in r.message, r
     n = probe.count(op)
+    assert probe.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=False)).success
     assert probe.wait_for(lambda: probe.count(op) >= n + 10, 10)
     loads = [m.effort[2] for m in probe.messages(op)[n:]]
-    assert set(loads) == {19530.0}, loads
+    assert loads[0] == 15000.0 and set(loads[1:]) == {19530.0}, loads
     assert_contiguous(probe.messages(cf))
+    resets = [json.loads(m.data) for m in probe.messages(f"{NS}/events")
+              if json.loads(m.data)["event"] == "reset"]
+    first = probe.messages(op)[n]
+    assert resets and resets[0]["sim_time_ns"] == time_to_ns(first.header.stamp)
 
 
 def rclpy_duration(seconds: float):
