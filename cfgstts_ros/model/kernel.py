@@ -7,7 +7,8 @@ exact constants and are left out) advanced by classic RK4.  Torques, the speed
 set-point and the governor output are held per step; ramps are functions of the
 integer step counter, so a run is bit-identical however it is cut into chunks.
 
-Only cos/sin of the mesh phase is evaluated per stage (stages 2 and 3 share it);
+The entry points release the GIL, so a node's publishing and recording threads run
+on the other core while the integrator works. Only cos/sin of the mesh phase is evaluated per stage (stages 2 and 3 share it);
 every mesh's harmonics follow by the angle-addition formulas from precomputed
 cos/sin of its phase offset.  No exceptions inside: the kernel returns a status.
 """
@@ -152,7 +153,7 @@ def _stage(q, v, qs, vs, acc, vsum, asum, w, hs):
         vs[d] = v[d] + hs * acc[d]
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"}, nogil=True)
 def run(q, v, rig, n_out, dec, h, n_start,
         mode, zp, theta_wrap, tq0, tq1, tq_n0, tq_nr, om0, om1, om_n0, om_nr,
         P, rvec, gov, minv, ks, C, kt, ex, c, b, gapdamp, qlim,
@@ -275,7 +276,7 @@ def run(q, v, rig, n_out, dec, h, n_start,
     return OK, n_out * dec
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"}, nogil=True)
 def chunk_outputs(oq, ov, orig, zp, C, ex, c, b, gapdamp, ks, minv, phi_t,
                   F, dte, rate, delta, state, kk, lsc, twist, shaft_w, gear_w, gear_a,
                   support, accel):
