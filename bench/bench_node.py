@@ -166,6 +166,10 @@ def bench_fast(probe: Probe, name: str, extra: list[str], sim_s: float, tmp: Pat
     # skip the first simulated second (discovery, warm-up); measure to the last clock with
     # a valid CPU sample
     good = [c for c in clocks if c[1] >= 1_000_000_000 and np.isfinite(c[2])]
+    if len(good) < 2:
+        raise RuntimeError(f"{name}: only {len(clocks)} /clock messages received "
+                           f"({len(good)} usable after the first sim second); node log:\n"
+                           + (tmp / f"{name}.log").read_text()[-2000:])
     (w0, s0, c0), (w1, s1_ns, c1) = good[0], good[-1]
     sim = (s1_ns - s0) / 1e9
     size = sum(f.stat().st_size for f in rec_dir.glob("gearbox_*"))
