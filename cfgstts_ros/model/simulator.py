@@ -287,6 +287,11 @@ class Simulator:
         """Current sim time (s): the time of the last output sample."""
         return self._n_out * self.output_dt_s
 
+    @property
+    def samples(self) -> int:
+        """Output samples produced since the last reset (sim time = samples / rate)."""
+        return self._n_out
+
     def commanded(self) -> dict:
         """Targets in force: input/load torques (N m), speed set-point (rpm)."""
         return {"input_torque_Nm": self._tq.a1[:2].copy(),

@@ -197,7 +197,7 @@ class _Engine:
 
     @property
     def samples(self) -> int:
-        return self.offset + self.sim._n_out
+        return self.offset + self.sim.samples
 
     def advance_to(self, k: int) -> bool:
         """Simulate recorded chunks until one holds sample ``k``; False if none does."""
@@ -213,7 +213,7 @@ class _Engine:
         run = self.run
         k0 = self.samples
         while self.next_reset < len(run.resets) and run.resets[self.next_reset] <= k0:
-            self.offset += self.sim._n_out
+            self.offset += self.sim.samples
             self.sim.reset()
             self.next_reset += 1
         while self.next_cmd < len(run.commands) and run.commands[self.next_cmd].k <= k0:

@@ -133,7 +133,7 @@ class GearboxNode(Node):
     def _model_samples(self) -> int:
         """Output samples of the simulator since its last reset (its t_s is exactly
         that many output periods)."""
-        return int(round(self.sim.t_s * self.rate_hz))
+        return self.sim.samples
 
     @property
     def sim_samples(self) -> int:

@@ -28,7 +28,7 @@ def make_env(domain_id: int) -> dict:
 def leased_env():
     """A domain id leased for the block (tests/conftest.py's flock leases, shared by
     every pytest run on the machine), as a subprocess environment."""
-    from conftest import lease_domain_id
+    from cfgstts_test_env import lease_domain_id
     domain, fd = lease_domain_id()
     try:
         yield make_env(domain)
