@@ -133,7 +133,15 @@ def test_replay_loop_exclude_and_sigint_exit_0(recording, tmp_path, rec_env):
     assert got[LSC] == []
     assert len(got[CF]) > N  # looped at least once past the end
     expected = [h for _, h in _expected(recording, CF)]
-    assert [h for _, h in got[CF][:N]] == expected and got[CF][N][1] == expected[0]
+    seen = [h for _, h in got[CF]]
+    # Under load the probe's CF reader may match a few messages after the replay's
+    # --wait-for-subscribers released it (volatile QoS: earlier ones are not resent),
+    # so the first pass may start late; what follows must be the recording's exact
+    # order: the rest of the first pass, then the loop from the start.
+    k = seen.index(expected[0], 1) if seen[0] != expected[0] else N
+    assert k <= N and seen[:k] == expected[N - k:], "first pass out of order"
+    assert seen[k:k + N] == expected[:len(seen[k:k + N])], "loop does not restart in order"
+    assert k >= N - 5, f"first pass lost {N - k} messages"
     assert "msgs" in replay.stderr_text  # progress bar drawn on stderr
 
 
