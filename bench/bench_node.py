@@ -15,7 +15,7 @@ Measured in one run, on this machine:
    ~/operating_point (published at the end of each chunk's outputs) whose applied torque
    equals the command. Target: <= 2 chunk periods.
 
-Usage: python bench/bench_node.py [--sim-s 10] [--commands 20] [--repeat 1]
+Usage: python bench/bench_node.py [--sim-s 30] [--commands 20] [--repeat 1]
 Every ROS process here is on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) with its
 own ROS_DOMAIN_ID.
 """
@@ -230,7 +230,9 @@ def bench_latency(probe: Probe, extra: list[str], n_cmd: int, tmp: Path) -> dict
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sim-s", type=float, default=10.0, help="sim seconds per fast run")
+    ap.add_argument("--sim-s", type=float, default=30.0,
+                    help="sim seconds per fast run (long enough for DDS discovery to finish "
+                         "well before the node does: at RTF 0 a 10 s run can end in ~1 s)")
     ap.add_argument("--commands", type=int, default=20, help="commands in the latency run")
     ap.add_argument("--repeat", type=int, default=1,
                     help="runs per set-up; the fastest is reported (least disturbed by other "
