@@ -169,7 +169,6 @@ def run(q, v, rig, n_out, dec, h, n_start,
     Returns (status, steps done).
     """
     na = q.shape[0]
-    f = np.empty(na)
     qv = np.empty(na)
     acc = np.empty(na)
     vsum = np.empty(na)

@@ -96,35 +96,21 @@ class Simulator:
             + [dof(j, "theta_z") for j in range(5)]
             + [dof(g, ax) for g in (5, 6) for ax in ("x", "y", "z", "theta_z")]
             + list(SHAFT_DOF))
-        pos = {d: k for k, d in enumerate(self.active)}
         C = np.zeros((7, 10))
         for i in range(10):
             j, g = i % 5, 5 + i // 5
             C[:, i] = [a.G[i, dof(j, "x")], a.G[i, dof(j, "y")], a.G[i, dof(j, "theta_z")],
                        a.G[i, dof(g, "x")], a.G[i, dof(g, "y")], a.G[i, dof(g, "z")],
                        a.G[i, dof(g, "theta_z")]]
-        if not {int(d) for d in np.flatnonzero(a.G.any(axis=0))} <= set(pos):
+        if not {int(d) for d in np.flatnonzero(a.G.any(axis=0))} <= set(self.active.tolist()):
             raise ModelError("mesh matrix couples DOFs outside the kernel layout")
-        nz = [np.flatnonzero(a.G[i]) for i in range(10)]
-        w = max(len(z) for z in nz)
-        gi = np.zeros((10, w), np.int64)
-        gv = np.zeros((10, w))
-        for i, z in enumerate(nz):
-            gi[i, :len(z)] = [pos[d] for d in z]
-            gv[i, :len(z)] = a.G[i, z]
         ka, kb, tc, td = harmonic_tables(p)
-        nh = len(ka)
-        nn = np.arange(1, nh + 1)
         B = a.B
         mphi = a.m * a.phi
         P = B - np.outer(mphi, a.phi @ B) / a.rigid_inertia
-        self._k = dict(
-            minv=1.0 / a.m[self.active], ks=a.k_support[self.active], gi=gi, gv=gv,
-            C=np.ascontiguousarray(C), kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
-            c=np.full(10, a.c), b=np.full(10, a.b),
-            gapdamp=bool(p.mesh.damping_in_gap))
-        self._cph = np.cos(np.outer(a.phase, nn))
-        self._sph = np.sin(np.outer(a.phase, nn))
+        # ks, kt, b and the excitation tuple come from the condition (_apply_condition)
+        self._k = dict(minv=1.0 / a.m[self.active], C=np.ascontiguousarray(C),
+                       c=np.full(10, a.c), gapdamp=bool(p.mesh.damping_in_gap))
         self._healthy = dict(
             k0=np.full(10, a.k0), backlash=np.full(10, a.b), support=a.k_support.copy(),
             shaft_kt=np.full(2, p.shaft.torsional_stiffness_Nm_rad),
