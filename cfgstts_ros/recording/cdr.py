@@ -162,72 +162,136 @@ def decode_clock(buf: bytes) -> int:
 
 
 # ---------------------------------------------------------------------- encoders
-class _Out:
-    """CDR little-endian writer mirroring _Cursor (used to write re-simulated runs)."""
+# The one CDR encoder of the project: the node publishes these bytes raw and the
+# recorder, the scenario runner and re-simulation write them (cfgstts_ros.ros.cdr
+# re-exports it for the node).
+_HEADER = b"\x00\x01\x00\x00"
+_U32 = struct.Struct("<I")
+_I32 = struct.Struct("<i")
+
+
+class CdrWriter:
+    """Append-only XCDR1 little-endian writer; ``pos`` counts bytes after the header."""
+
+    __slots__ = ("parts", "pos")
 
     def __init__(self) -> None:
-        self.parts = bytearray(b"\x00\x01\x00\x00")
+        self.parts: list[bytes] = [_HEADER]
+        self.pos = 0
 
     def _align(self, n: int) -> None:
-        self.parts += b"\x00" * ((-(len(self.parts) - 4)) % n)
+        pad = (-self.pos) % n
+        if pad:
+            self.parts.append(b"\x00" * pad)
+            self.pos += pad
 
     def u32(self, v: int) -> None:
         self._align(4)
-        self.parts += struct.pack("<I", v)
+        self.parts.append(_U32.pack(v))
+        self.pos += 4
 
     def i32(self, v: int) -> None:
         self._align(4)
-        self.parts += struct.pack("<i", v)
+        self.parts.append(_I32.pack(v))
+        self.pos += 4
 
     def string(self, s: str) -> None:
-        raw = s.encode("utf-8") + b"\x00"
-        self.u32(len(raw))
-        self.parts += raw
+        b = s.encode("utf-8") + b"\x00"
+        self.u32(len(b))
+        self.parts.append(b)
+        self.pos += len(b)
 
-    def f64_seq(self, values) -> None:
-        arr = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
-        self.u32(arr.size)
-        if arr.size:
+    def strings(self, items) -> None:
+        self.u32(len(items))
+        for s in items:
+            self.string(s)
+
+    def f64_seq(self, values: np.ndarray) -> None:
+        """A float64[] sequence from any array (flattened, C order)."""
+        a = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
+        self.u32(a.size)
+        if a.size:
             self._align(8)
-        self.parts += arr.tobytes()
+            self.parts.append(a.tobytes())
+            self.pos += 8 * a.size
 
-    def bytes(self) -> bytes:
-        return bytes(self.parts)
+    def time(self, ns: int) -> None:
+        """builtin_interfaces/Time from integer ns (>= 0)."""
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        self.i32(sec)
+        self.u32(nsec)
+
+    def getvalue(self) -> bytes:
+        # Fast CDR pads the payload to a multiple of 4 (the encapsulation options say
+        # how many bytes of padding; rclpy leaves them 0).
+        self._align(4)
+        return b"".join(self.parts)
 
 
-def encode_float64_multi_array(dims, data, data_offset: int = 0) -> bytes:
-    """CDR of a Float64MultiArray: ``dims`` as (label, size, stride), flat ``data``."""
-    out = _Out()
-    out.u32(len(dims))
+def float64_multiarray(dims: list[tuple[str, int, int]], values: np.ndarray,
+                       data_offset: int = 0) -> bytes:
+    """std_msgs/Float64MultiArray: dims as (label, size, stride), then values flattened."""
+    w = CdrWriter()
+    w.u32(len(dims))
     for label, size, stride in dims:
-        out.string(label)
-        out.u32(int(size))
-        out.u32(int(stride))
-    out.u32(int(data_offset))
-    out.f64_seq(data)
-    return out.bytes()
+        w.string(label)
+        w.u32(size)
+        w.u32(stride)
+    w.u32(data_offset)
+    w.f64_seq(values)
+    return w.getvalue()
+
+
+def table(t_s: np.ndarray, values: np.ndarray, label: str) -> bytes:
+    """The batched table of cfgstts_ros.ros.conversions.table_message, encoded:
+    (n, 1 + k) with column 0 = t_s (s). values: (n, k)."""
+    n, k = values.shape
+    buf = np.empty((n, k + 1), dtype="<f8")
+    buf[:, 0] = t_s
+    buf[:, 1:] = values
+    return float64_multiarray([("sample", n, n * (k + 1)), (label, k + 1, k + 1)], buf)
+
+
+class JointStateEncoder:
+    """sensor_msgs/JointState for a fixed ``names`` list and ``frame_id``: their encoding
+    (everything between the stamp and the arrays) is computed once."""
+
+    def __init__(self, names, frame_id: str = "") -> None:
+        w = CdrWriter()
+        w.parts, w.pos = [], 8           # right after the 8-byte stamp
+        w.string(frame_id)
+        w.strings(list(names))
+        self._middle, self._pos = b"".join(w.parts), w.pos
+
+    def __call__(self, stamp_ns: int, position, velocity, effort) -> bytes:
+        w = CdrWriter()
+        w.time(stamp_ns)
+        w.parts.append(self._middle)
+        w.pos = self._pos
+        w.f64_seq(position)
+        w.f64_seq(velocity)
+        w.f64_seq(effort)
+        return w.getvalue()
+
+
+def joint_state(stamp_ns: int, names, position, velocity, effort, frame_id: str = "") -> bytes:
+    """sensor_msgs/JointState (one-off; use JointStateEncoder for a stream)."""
+    return JointStateEncoder(names, frame_id)(stamp_ns, position, velocity, effort)
+
+
+def clock(ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    w = CdrWriter()
+    w.time(ns)
+    return w.getvalue()
+
+
+# names used by re-simulation
+encode_float64_multi_array = float64_multiarray
+encode_clock = clock
 
 
 def encode_joint_state(stamp_ns: int, names, position, velocity, effort,
                        frame_id: str = "") -> bytes:
     """CDR of a sensor_msgs/JointState stamped ``stamp_ns`` (integer ns, >= 0)."""
-    out = _Out()
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    out.i32(sec)
-    out.u32(nsec)
-    out.string(frame_id)
-    out.u32(len(names))
-    for n in names:
-        out.string(n)
-    for arr in (position, velocity, effort):
-        out.f64_seq(arr)
-    return out.bytes()
-
-
-def encode_clock(ns: int) -> bytes:
-    """CDR of a rosgraph_msgs/Clock at ``ns`` (integer ns, >= 0)."""
-    out = _Out()
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    out.i32(sec)
-    out.u32(nsec)
-    return out.bytes()
+    return joint_state(stamp_ns, names, position, velocity, effort, frame_id)

@@ -243,10 +243,9 @@ class _Engine:
 def operating_point(res):
     """(position, velocity, effort) of ~/operating_point over OPERATING_POINT_NAMES.
 
-    Mirrors ``cfgstts_ros.ros.conversions.operating_point_arrays`` (which this pure
-    package may not import): mean input-shaft twist (NaN for the output members),
+    The node's ``cfgstts_ros.ros.conversions.operating_point_arrays`` calls this (the
+    pure side owns the formula): mean input-shaft twist (NaN for the output members),
     mean speeds over the chunk (rad/s), applied torques at the last sample (N·m).
-    The re-simulation test of a real node run fails if the two ever part.
     """
     sp, gs, tw = res.shaft_speed_rad_s, res.gear_speed_rad_s, res.shaft_twist_rad
     pos = np.array([tw[:, 0].mean(), tw[:, 1].mean(), np.nan, np.nan])

@@ -101,19 +101,14 @@ def mesh_state_messages(res, idx: np.ndarray, stamps_ns: np.ndarray, names) -> l
 
 
 def operating_point_arrays(res) -> dict[str, np.ndarray]:
-    """The chunk's operating point over OPERATING_POINT_NAMES, each (4,):
-    velocity = mean speed over the chunk (rad/s: input shafts, upper face gear, tail
-    gear; the mean, because the instantaneous speeds carry the mesh vibration),
-    position = mean input-shaft twist (rad; NaN for the two output members, which have no
-    modelled shaft), effort = torque applied at the chunk's last sample (N·m: input
-    torques, load torques, i.e. the command in force after its ramp)."""
-    sp, gs, tw = res.shaft_speed_rad_s, res.gear_speed_rad_s, res.shaft_twist_rad
-    return {
-        "position": np.array([tw[:, 0].mean(), tw[:, 1].mean(), np.nan, np.nan]),
-        "velocity": np.array([sp[:, 0].mean(), sp[:, 1].mean(), gs[:, 5].mean(), gs[:, 4].mean()]),
-        "effort": np.array([res.input_torque_Nm[-1, 0], res.input_torque_Nm[-1, 1],
-                            res.load_torque_Nm[-1, 0], res.load_torque_Nm[-1, 1]]),
-    }
+    """The chunk's operating point over OPERATING_POINT_NAMES, each (4,): velocity =
+    mean speed over the chunk (rad/s; the mean, because the instantaneous speeds carry
+    the mesh vibration), position = mean input-shaft twist (rad; NaN for the outputs),
+    effort = torque applied at the chunk's last sample (N·m). One formula, shared with
+    re-simulation: cfgstts_ros.recording.resimulate.operating_point."""
+    from cfgstts_ros.recording.resimulate import operating_point
+    pos, vel, eff = operating_point(res)
+    return {"position": pos, "velocity": vel, "effort": eff}
 
 
 def operating_point_message(res, stamp_ns: int) -> JointState:
